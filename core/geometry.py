@@ -80,9 +80,15 @@ def point_along(r, mu, d):
 
 
 def normalize(v, axis=-1):
-    """Unit vectors along ``axis``; raises on zero-length input."""
+    """Unit vectors along ``axis``; raises on zero-length input.
+
+    Vectors already of unit length to within 1e-14 are returned as they are
+    (a copy), so that the rows of an equirect texture keep exactly equal z.
+    """
     v = np.asarray(v, dtype=np.float64)
-    n = np.linalg.norm(v, axis=axis, keepdims=True)
-    if np.any(~np.isfinite(n)) or np.any(n == 0):
+    n2 = np.sum(v * v, axis=axis, keepdims=True)
+    if not np.all(np.isfinite(n2)) or np.any(n2 == 0):
         raise ValueError("direction vectors must be finite and non-zero")
-    return v / n
+    if np.all(np.abs(n2 - 1.0) <= 1e-14):
+        return v.copy()
+    return v / np.sqrt(n2)

@@ -57,3 +57,17 @@ def test_point_along_round_trip():
     # going back by d along -direction returns to r
     rb, _ = geometry.point_along(ri, -mui, d)
     assert rb == pytest.approx(r, rel=1e-12)
+
+
+def test_normalize_keeps_unit_vectors_and_scales_the_rest():
+    from core.geometry import normalize
+    from core import equirect
+    v = equirect.directions(64, 32).reshape(-1, 3)
+    n = normalize(v)
+    assert n is not v
+    # rows of an equirect texture keep one exact z each
+    assert np.all(n.reshape(32, 64, 3)[:, :, 2] == n.reshape(32, 64, 3)[:, :1, 2])
+    w = normalize(np.array([[3.0, 0.0, 4.0], [0.0, 0.0, 1e-3]]))
+    np.testing.assert_allclose(w, [[0.6, 0.0, 0.8], [0.0, 0.0, 1.0]])
+    with pytest.raises(ValueError, match="finite and non-zero"):
+        normalize(np.array([[0.0, 0.0, 0.0]]))
