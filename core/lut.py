@@ -208,18 +208,23 @@ def _lerp(idx, n):
     return i0, np.clip(idx - i0, 0.0, 1.0)
 
 
-def _sample_table(table, grid, r, mu, mu_s, nu_node, ground):
+def _sample_table(table, grid, r, mu, mu_s, nu_node, ground, geometric_mu_s=False):
     """Quadrilinear value (..., W) of a [r, mu, mu_s, nu, W] node table of ``grid``.
 
     ``ground`` says which half of the mu axis each ray is in (explicit, so
     that rays on the horizon itself stay on their texel's side). ``nu_node``
     is the texel's nominal nu: the tables store f(clamp(nu)) at every nu
     node, so interpolating in the nominal nu reproduces node values exactly.
+    ``geometric_mu_s``: blend the two mu_s nodes geometrically, as
+    ``Tables.multiple_scattering`` reads orders >= 2.
     """
     i_r, f_r = _lerp(grid.r_index(r), grid.n_r)
     _, i_m, f_m = grid.mu_cell(r, mu, ground)
     i_s, f_s = _lerp(grid.mu_s_index(mu_s), grid.n_mu_s)
     i_n, f_n = _lerp(grid.nu_index(nu_node), grid.n_nu)
+    if geometric_mu_s:
+        from .scattering import _multiple_lookup
+        return _multiple_lookup(table, ((i_r, f_r), (i_m, f_m), (i_s, f_s), (i_n, f_n), None))
     out = 0.0
     for dr, wr in ((0, 1.0 - f_r), (1, f_r)):
         for dm, wm in ((0, 1.0 - f_m), (1, f_m)):
@@ -332,7 +337,7 @@ def textures(atm, tables, wavelengths_nm=DEFAULT_WAVELENGTHS_NM, *, combined=Tru
                else np.zeros(a["r"].shape + (3,)))
         rgb = ray
         if tables.multiple is not None:
-            rgb = rgb + _sample_table(tables.multiple, mgrid, *args)[..., chan] / \
+            rgb = rgb + _sample_table(tables.multiple, mgrid, *args, geometric_mu_s=True)[..., chan] / \
                 rayleigh_phase_2017(a["nu"])[..., None]
         scat[z, ..., :3] = rgb * E_sun
         if combined:

@@ -40,9 +40,29 @@ from .geometry import distance_to_top, horizon_mu
 from .transmittance import column_along
 
 #: Part of every table cache key: bump when a change alters table values.
-ENGINE_VERSION = 2
+ENGINE_VERSION = 5
 
 DEFAULT_MU_S_MIN = -0.5   # cos(120 deg): twilight to 30 deg below the horizon (2017's float choice)
+
+
+#: View-zenith mappings of ``Grid`` (see ``Grid.mu_nodes``).
+MU_MAPS = ("2017", "angle")
+#: View-sun angle mappings of ``Grid`` (see ``Grid.nu_nodes``).
+NU_MAPS = ("2017", "angle")
+#: Sun-zenith mappings of ``Grid`` (see ``Grid.mu_s_nodes``).
+MU_S_MAPS = ("2017", "angle")
+
+
+#: Linear share of the "angle" mu_s mapping (``Grid.mu_s_nodes``).
+MU_S_ANGLE_C = 0.2
+
+
+def _mus_y_of(e_deg):
+    """Inverse of e = 90 (c y + (1 - c) y |y|) (deg) for the "angle" mu_s map."""
+    c = MU_S_ANGLE_C
+    t = np.abs(np.asarray(e_deg, dtype=np.float64)) / 90.0
+    y = (-c + np.sqrt(c * c + 4.0 * (1.0 - c) * t)) / (2.0 * (1.0 - c))
+    return np.sign(e_deg) * y
 
 
 def _unit_to_index(x, n):
@@ -72,8 +92,17 @@ class Grid:
     n_mu_s: int
     n_nu: int
     mu_s_min: float = DEFAULT_MU_S_MIN
+    mu_map: str = "2017"
+    nu_map: str = "2017"
+    mu_s_map: str = "2017"
 
     def __post_init__(self):
+        if self.mu_s_map not in MU_S_MAPS:
+            raise ValueError(f"mu_s mapping {self.mu_s_map!r} is not one of {sorted(MU_S_MAPS)}")
+        if self.mu_map not in MU_MAPS:
+            raise ValueError(f"mu mapping {self.mu_map!r} is not one of {sorted(MU_MAPS)}")
+        if self.nu_map not in NU_MAPS:
+            raise ValueError(f"nu mapping {self.nu_map!r} is not one of {sorted(NU_MAPS)}")
         if self.n_mu % 2 or self.n_mu < 4:
             raise ValueError(f"mu resolution {self.n_mu} must be even and >= 4")
         for nm, v in (("r", self.n_r), ("mu_s", self.n_mu_s), ("nu", self.n_nu)):
@@ -92,9 +121,29 @@ class Grid:
         rho = np.sqrt(np.maximum(r * r - self.bottom ** 2, 0.0))
         return _unit_to_index(rho / self.H, self.n_r)
 
+    @classmethod
+    def from_settings(cls, atm, st):
+        """The grid of a ``TableSettings`` for this atmosphere."""
+        return cls(atm.bottom_radius_m, atm.top_radius_m, st.n_r, st.n_mu, st.n_mu_s, st.n_nu,
+                   st.mu_s_min, st.mu_map, st.nu_map, st.mu_s_map)
+
     # -- mu ---------------------------------------------------------------------
+    # Two mappings of each half of the mu axis to x in [0, 1] (x = 1 on the horizon):
+    # "2017": x linear in the distance to the ground or to the top (2017
+    #   ``GetScatteringTextureUvwzFromRMuMuSNu``). Seen from the ground it puts
+    #   few nodes overhead: with a 100 km atmosphere the first sky cell spans
+    #   zenith angles 0-35 deg at 48 nodes per half.
+    # "angle": the angle from the horizon direction, a = A (1 - x)^2, with A the
+    #   half's angular range at r: the cell at the horizon spans A / (n - 1)^2,
+    #   the one at the zenith (or nadir) about 2 A / (n - 1), for n nodes per half.
+    def _horizon_angle(self, r):
+        """Zenith angle of the horizon direction at radius r (rad), pi/2 on the ground."""
+        return np.pi - np.arcsin(np.clip(self.bottom / np.maximum(r, self.bottom), -1.0, 1.0))
+
     def mu_nodes(self, r):
         """(n_r, n_mu) view zenith cosines; first half ground rays, second sky."""
+        if self.mu_map == "angle":
+            return self._mu_nodes_angle(r)
         r = np.asarray(r, dtype=np.float64)[:, None]
         rho = np.sqrt(np.maximum(r * r - self.bottom ** 2, 0.0))
         h = self.half
@@ -118,8 +167,36 @@ class Grid:
         mu[:, h:] = np.maximum(mu[:, h:], (hz + eps)[:, None])
         return np.clip(mu, -1.0, 1.0)
 
+    def _mu_nodes_angle(self, r):
+        r = np.asarray(r, dtype=np.float64)
+        th = self._horizon_angle(r)[:, None]
+        h = self.half
+        xg = (h - 1 - np.arange(h)) / (h - 1)            # ground half: j=0 horizon .. h-1 nadir
+        xs = np.arange(h) / (h - 1)                      # sky half: zenith .. horizon
+        mug = np.cos(th + (np.pi - th) * (1.0 - xg[None, :]) ** 2)
+        mus = np.cos(th - th * (1.0 - xs[None, :]) ** 2)
+        mu = np.concatenate([mug, mus], axis=1)
+        hz = horizon_mu(r, self.bottom)
+        eps = 1e-9
+        mu[:, :h] = np.minimum(mu[:, :h], (hz - eps)[:, None])
+        mu[:, h:] = np.maximum(mu[:, h:], (hz + eps)[:, None])
+        return np.clip(mu, -1.0, 1.0)
+
+    def _mu_index_angle(self, r, mu, ground):
+        th = self._horizon_angle(r)
+        theta = np.arccos(np.clip(mu, -1.0, 1.0))
+        h = self.half
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ag = np.clip((theta - th) / (np.pi - th), 0.0, 1.0)
+            as_ = np.clip((th - theta) / th, 0.0, 1.0)
+        ig = (h - 1) * np.sqrt(ag)                       # 1 - x = sqrt(a / A)
+        isk = h + (h - 1) * (1.0 - np.sqrt(as_))
+        return np.where(ground, ig, isk)
+
     def mu_index(self, r, mu, ground):
         """Continuous index along the full mu axis, staying within the ray's half."""
+        if self.mu_map == "angle":
+            return self._mu_index_angle(r, mu, ground)
         rho = np.sqrt(np.maximum(r * r - self.bottom ** 2, 0.0))
         rmu = r * mu
         disc = rmu * rmu - r * r + self.bottom ** 2
@@ -155,7 +232,22 @@ class Grid:
         D = distance_to_top(self.bottom, self.mu_s_min, self.top)
         return (D - dmin) / (dmax - dmin), dmin, dmax
 
+    # "2017": 2017 ``GetScatteringTextureUvwzFromRMuMuSNu``, dense around the
+    #   horizon, but with 24 nodes a single cell spans sun elevations 40-90 deg.
+    # "angle": sun elevation e = 90 deg (c y + (1 - c) y |y|), c = MU_S_ANGLE_C,
+    #   y linear in x from y(e_min) to 1: cells grow from ~1.5 deg at the
+    #   horizon to ~10 deg overhead (24 nodes, e_min = -30 deg).
+    def _mus_y(self):
+        return float(_mus_y_of(np.degrees(np.arcsin(np.clip(self.mu_s_min, -1.0, 1.0)))))
+
     def mu_s_nodes(self):
+        if self.mu_s_map == "angle":
+            y = np.linspace(self._mus_y(), 1.0, self.n_mu_s)
+            c = MU_S_ANGLE_C
+            e = np.radians(90.0 * (c * y + (1.0 - c) * y * np.abs(y)))
+            nodes = np.sin(e)
+            nodes[-1] = 1.0
+            return nodes
         x = np.linspace(0.0, 1.0, self.n_mu_s)
         A, dmin, dmax = self._mus_A()
         a = (A - x * A) / (1.0 + x * A)
@@ -165,6 +257,10 @@ class Grid:
         return np.clip(mus, -1.0, 1.0)
 
     def mu_s_index(self, mu_s):
+        if self.mu_s_map == "angle":
+            y = _mus_y_of(np.degrees(np.arcsin(np.clip(mu_s, -1.0, 1.0))))
+            y0 = self._mus_y()
+            return _unit_to_index((y - y0) / (1.0 - y0), self.n_mu_s)
         A, dmin, dmax = self._mus_A()
         d = distance_to_top(self.bottom, np.clip(mu_s, -1, 1), self.top)
         a = (d - dmin) / (dmax - dmin)
@@ -172,10 +268,20 @@ class Grid:
         return _unit_to_index(x, self.n_mu_s)
 
     # -- nu ---------------------------------------------------------------------
+    # "2017": uniform in nu. "angle": view-sun angle gamma = 180 deg (1 - x)^2,
+    # dense around the sun, where the aerosols' forward lobe makes the sky vary
+    # fastest: at 16 nodes the cells span 0.8, 2.4, 4 ... deg from the sun and
+    # 23 deg at the antisun (uniform nu: the first cell spans 0-30 deg).
     def nu_nodes(self):
+        if self.nu_map == "angle":
+            nodes = np.cos(np.pi * (1.0 - np.linspace(0.0, 1.0, self.n_nu)) ** 2)
+            nodes[0], nodes[-1] = -1.0, 1.0
+            return nodes
         return np.linspace(-1.0, 1.0, self.n_nu)
 
     def nu_index(self, nu):
+        if self.nu_map == "angle":
+            return _unit_to_index(1.0 - np.sqrt(np.arccos(np.clip(nu, -1.0, 1.0)) / np.pi), self.n_nu)
         return _unit_to_index((np.asarray(nu) + 1.0) * 0.5, self.n_nu)
 
 
@@ -255,6 +361,35 @@ def sun_visibility(r, mu_s, bottom, sun_angular_radius):
     return t * t * (3.0 - 2.0 * t)
 
 
+_POOL = None
+
+
+def _workers():
+    """Threads for the precompute's independent slices (numpy releases the GIL
+    in its loops); SKYBAKE_THREADS overrides, 1 turns threading off."""
+    import os
+    v = os.environ.get("SKYBAKE_THREADS")
+    if v:
+        try:
+            return max(1, int(v))
+        except ValueError:
+            raise ValueError(f"SKYBAKE_THREADS = {v!r}: must be a whole number >= 1") from None
+    return max(1, min(4, os.cpu_count() or 1))
+
+
+def _for_each(fn, items):
+    """fn(item) for every item, on a small thread pool; results in order."""
+    global _POOL
+    items = list(items)
+    n = _workers()
+    if n == 1 or len(items) < 2:
+        return [fn(i) for i in items]
+    if _POOL is None or _POOL._max_workers != n:
+        from concurrent.futures import ThreadPoolExecutor
+        _POOL = ThreadPoolExecutor(max_workers=n, thread_name_prefix="skybake")
+    return list(_POOL.map(fn, items))
+
+
 @functools.lru_cache(maxsize=64)
 def _gl(n):
     x, w = np.polynomial.legendre.leggauss(n)
@@ -279,6 +414,9 @@ class TableSettings:
     order_tolerance: float = 0.0   # stop when an order adds < tol of the running total (0: never)
     extrapolate_tail: bool = True  # add the geometric tail of the orders not computed
     mu_s_min: float = DEFAULT_MU_S_MIN
+    mu_map: str = "2017"           # view-zenith mapping of the grid (``Grid.mu_nodes``)
+    nu_map: str = "2017"           # view-sun angle mapping (``Grid.nu_nodes``)
+    mu_s_map: str = "2017"         # sun-zenith mapping (``Grid.mu_s_nodes``)
     dtype: str = "float32"
 
     def key(self):
@@ -352,11 +490,17 @@ class Tables:
         return out
 
     def multiple_scattering(self, r, mu, mu_s, nu):
-        """Orders >= 2 (..., W), phase included; zero without multiple scattering."""
+        """Orders >= 2 (..., W), phase included; zero without multiple scattering.
+
+        Interpolated linearly in r, geometrically in mu_s (``blend_mu_s``: below
+        the horizon the sky falls by an order of magnitude every few degrees of
+        sun elevation), then linearly in mu and nu: the order in which a camera
+        slice (``bruneton08.render_sliced``) gives the same numbers.
+        """
         if self.multiple is None:
             return np.zeros(np.shape(r) + (self.single.shape[-1],))
-        return np.asarray(self._quadlinear(self.multiple, self._corners(r, mu, mu_s, nu, grid=self.mgrid)),
-                          dtype=np.float64)
+        c = self._corners(r, mu, mu_s, nu, grid=self.mgrid)
+        return _multiple_lookup(self.multiple, c)
 
     def ground_irradiance(self, mu_s):
         """Indirect (sky) irradiance on the ground (..., W) per unit solar irradiance."""
@@ -374,6 +518,41 @@ class Tables:
         fr, fs = f_r[..., None], f_s[..., None]
         return ((1 - fr) * ((1 - fs) * E[i_r, i_s] + fs * E[i_r, i_s + 1]) +
                 fr * ((1 - fs) * E[i_r + 1, i_s] + fs * E[i_r + 1, i_s + 1]))
+
+
+def _multiple_lookup(table, c):
+    """Orders >= 2 (..., W) from corners ``c`` of ``Tables._corners``: per (mu, nu)
+    corner, linear in r, then ``blend_mu_s`` between the two mu_s nodes."""
+    (i_r, f_r), (i_m, f_m), (i_s, f_s), (i_n, f_n), _ = c
+    r_steps = ((0, 1 - f_r), (1, f_r)) if table.shape[0] > 1 else ((0, 1.0 + 0 * f_r),)
+    fs = f_s[..., None]
+    out = 0.0
+    for dm, wm in ((0, 1 - f_m), (1, f_m)):
+        for dn, wn in ((0, 1 - f_n), (1, f_n)):
+            at = []
+            for ds in (0, 1):
+                v = 0.0
+                for dr, wr in r_steps:
+                    v = v + wr[..., None] * np.asarray(table[i_r + dr, i_m + dm, i_s + ds, i_n + dn],
+                                                       dtype=np.float64)
+                at.append(v)
+            out = out + (wm * wn)[..., None] * blend_mu_s(at[0], at[1], fs)
+    return out
+
+
+def blend_mu_s(lo, hi, f):
+    """Interpolate multiple scattering between two mu_s nodes: lo^(1-f) hi^f where
+    both are positive (exact for a sky that falls exponentially with the sun's
+    elevation, as in twilight, and within 1e-3 of linear by day), linear
+    elsewhere. Against the reference with the sun 4-8 deg below the horizon
+    this takes the clear sky from 6-24 % to 1-3 % RMS."""
+    lo = np.asarray(lo)
+    hi = np.asarray(hi)
+    f = np.asarray(f, dtype=lo.dtype if lo.dtype.kind == "f" else np.float64)
+    pos = (lo > 0) & (hi > 0)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        geo = np.exp((1 - f) * np.log(np.where(pos, lo, 1)) + f * np.log(np.where(pos, hi, 1)))
+    return np.where(pos, geo, (1 - f) * lo + f * hi)
 
 
 def phase_groups(atm):
@@ -439,34 +618,45 @@ class _DensityOperator:
         self.up_w = np.where(self.src_mu > 0, self.src_mu, 0.0) * self.src_w
 
 
+def _graded_piece(lo, hi, m, toward_hi):
+    """m Gauss-Legendre nodes and weights on [lo, hi], dense at hi or at lo:
+    s = hi - L (1 - u)^2 or s = lo + L u^2 (ds/du = 0 at the dense end)."""
+    x, w = _gl(m)
+    u = 0.5 * (x + 1.0)                            # 0..1, ascending
+    lo, hi = np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
+    L = (hi - lo)[..., None]
+    if toward_hi:
+        return hi[..., None] - L * (1.0 - u) ** 2, 2.0 * L * (1.0 - u) * 0.5 * w
+    return lo[..., None] + L * u ** 2, 2.0 * L * u * 0.5 * w
+
+
 def _graded_nodes(d, s_p, n):
     """Quadrature nodes and weights (..., n) on [0, d], dense at the perigee s_p.
 
-    The ray is split at its lowest point s_p (where the air is densest:
-    the start of an upward ray, the ground end of a ray that hits it) and
-    each piece gets half the nodes, Gauss-Legendre in u with s = s_p -+
-    length * u^2 (ds/du = 0 at the perigee). A grazing ray 900 km long
-    then has nodes where its first hundred km are, which uniform nodes
-    missed: the horizon seen from 1 m up came out 55 % too dark.
+    The ray is split at its lowest point s_p (where the air is densest), and
+    each piece gets half the nodes, graded towards the perigee; a ray whose
+    perigee is one of its ends (an upward ray: its start; a ray down to the
+    ground: its end) gets all n nodes on its one piece. A grazing ray 900 km
+    long then has nodes where its first hundred km are, which uniform nodes
+    missed: the horizon seen from 1 m up came out 55 % too dark. Upward rays
+    used to spend half their nodes on the empty piece before the start: in
+    haze that left orders >= 2 7 % off at 16 nodes.
     """
+    d = np.asarray(d, dtype=np.float64)
+    s_p = np.broadcast_to(np.asarray(s_p, dtype=np.float64), d.shape)
     n1 = n // 2
-    n2 = n - n1
-    out_s, out_w = [], []
-    for m, lo, hi, toward_hi in ((n1, 0.0, s_p, True), (n2, s_p, d, False)):
-        if m == 0:
-            continue
-        x, w = _gl(m)
-        u = 0.5 * (x + 1.0)                        # 0..1, ascending
-        L = np.asarray(hi - lo)[..., None]
-        if toward_hi:                              # dense at hi (the perigee): s = hi - L (1-u)^2
-            sv = np.asarray(hi)[..., None] - L * (1.0 - u) ** 2
-            jac = 2.0 * L * (1.0 - u)
-        else:                                      # dense at lo: s = lo + L u^2
-            sv = np.asarray(lo)[..., None] + L * u ** 2
-            jac = 2.0 * L * u
-        out_s.append(np.broadcast_to(sv, np.shape(d) + (m,)))
-        out_w.append(np.broadcast_to(jac * 0.5 * w, np.shape(d) + (m,)))
-    return np.concatenate(out_s, axis=-1), np.concatenate(out_w, axis=-1)
+    zero = np.zeros_like(d)
+    a_s, a_w = _graded_piece(zero, s_p, n1, True)
+    b_s, b_w = _graded_piece(s_p, d, n - n1, False)
+    s_split = np.concatenate([a_s, b_s], axis=-1)
+    w_split = np.concatenate([a_w, b_w], axis=-1)
+    up_s, up_w = _graded_piece(zero, d, n, False)          # perigee at the start
+    dn_s, dn_w = _graded_piece(zero, d, n, True)           # perigee at the end
+    at_start = (s_p <= 0.0)[..., None]
+    at_end = ((s_p >= d) & (d > 0.0))[..., None]
+    s = np.where(at_start, up_s, np.where(at_end, dn_s, s_split))
+    w = np.where(at_start, up_w, np.where(at_end, dn_w, w_split))
+    return s, w
 
 
 def _ray_samples(grid, r_nodes, mu_nodes, n):
@@ -522,7 +712,9 @@ def _single_table(atm, grid, r_nodes, depth, ext, sca, group_idx, n_samples, dt,
     sig = np.stack([np.einsum("crms,cw->rmsw", rho[idx], sca[idx]) for idx in group_idx])
     base = sig * (np.exp(-tau_v) * ws[..., None])[None]               # (G, R, MU, S, W)
     r0 = r_nodes[:, None, None, None]
-    for k, mu_s in enumerate(mus_n):
+
+    def one(k):
+        mu_s = mus_n[k]
         sq = np.sqrt(np.maximum((1 - mu_n ** 2) * (1 - mu_s ** 2), 0))    # (R, MU)
         nu = np.clip(nu_n[None, None, :], (mu_n * mu_s - sq)[..., None], (mu_n * mu_s + sq)[..., None])
         mus_i = np.clip((r0 * mu_s + s[:, :, None, :] * nu[..., None]) / ri[:, :, None, :], -1, 1)
@@ -530,6 +722,8 @@ def _single_table(atm, grid, r_nodes, depth, ext, sca, group_idx, n_samples, dt,
         tsun = np.exp(-depth.lookup(rr, mus_i)) * \
             sun_visibility(rr, mus_i, atm.bottom_radius_m, atm.sun_angular_radius_rad)[..., None]
         out[:, :, :, k, :, :] = np.einsum("grmsw,rmnsw->grmnw", base, tsun)
+
+    _for_each(one, range(len(mus_n)))
     return out, (s, ws, ri, mui, hit, tau_v)
 
 
@@ -636,18 +830,22 @@ class _GatherPlan:
         return out
 
 
-def _gather(J, plan: _GatherPlan, tview, dt):
+def _gather(J, plan: _GatherPlan, tview, dt, groups=1):
     """S_n(r, mu, mu_s, nu) = sum_k T(x, y_k) J(y_k, ...) w_k (2017 ComputeMultipleScattering).
 
-    J is stored on (r node, mu_j uniform in [-1, 1], mu_s node, nu node).
+    J is stored on (r node, mu_j uniform in [-1, 1], mu_s node, nu node) and,
+    with ``groups`` > 1, per phase group along its last axis (G * W) without
+    the group's scattering coefficient, which ``tview`` (..., G * W) carries at
+    each sample's own altitude; the groups are summed here.
     nu is constant along a ray, so only (r, mu, mu_s) are interpolated.
     """
     s = plan.geo[0]
     R_, MU_, S_ = s.shape
     MUS_, NU_, W = J.shape[2], J.shape[3], J.shape[4]
     Jrows = J.reshape(-1, MUS_ * NU_ * W)
-    out = np.zeros((R_, MU_, MUS_, NU_, W), dtype=dt)
-    for a in range(R_):
+    out = np.zeros((R_, MU_, MUS_, NU_, W // groups), dtype=dt)
+
+    def one(a):
         rows, wts, flat, f_s = plan.slice(a)
         slab = np.take(Jrows, rows[0], axis=0) * wts[0].astype(J.dtype)[:, None]
         for c in range(1, 4):
@@ -656,7 +854,10 @@ def _gather(J, plan: _GatherPlan, tview, dt):
         f = f_s.astype(J.dtype)[:, None]
         v = np.take(slab, flat, axis=0) * (1 - f)
         v += np.take(slab, flat + NU_, axis=0) * f
-        out[a] = np.einsum("msknw,msw->mknw", v.reshape(MU_, S_, MUS_, NU_, W), tview[a])
+        res = np.einsum("msknw,msw->mknw", v.reshape(MU_, S_, MUS_, NU_, W), tview[a])
+        out[a] = res.reshape(MU_, MUS_, NU_, groups, W // groups).sum(axis=3) if groups > 1 else res
+
+    _for_each(one, range(R_))
     return out
 
 
@@ -691,11 +892,9 @@ def precompute(atm, wavelengths_nm, settings: TableSettings | None = None,
     timings["transmittance_s"] = time.perf_counter() - t0
     say(0.05, "transmittance")
 
-    mgrid = Grid(atm.bottom_radius_m, atm.top_radius_m, mst.n_r, mst.n_mu, mst.n_mu_s, mst.n_nu,
-                 mst.mu_s_min)
+    mgrid = Grid.from_settings(atm, mst)
     m_r = mgrid.r_nodes()
-    fgrid = Grid(atm.bottom_radius_m, atm.top_radius_m, st.n_r, st.n_mu, st.n_mu_s, st.n_nu,
-                 st.mu_s_min)
+    fgrid = Grid.from_settings(atm, st)
     need_multiple = st.max_orders >= 2 and bool(groups)
     same = (mst is st) and altitudes_m is None
     r_values = None
@@ -744,31 +943,40 @@ def precompute(atm, wavelengths_nm, settings: TableSettings | None = None,
             ops.append(_DensityOperator(mt, nt, mu_s, phases, mst.density_theta, mst.density_phi,
                                         peak_g))
         timings["operator_s"] = time.perf_counter() - t0
-        rho_r = atm.densities(m_r - atm.bottom_radius_m)                      # (C, R)
-        sig_r = np.stack([np.einsum("cr,cw->rw", rho_r[idx], sca[idx]) for idx in group_idx])
         s, ws, ri, mui, hit, tau_v = geo
+        G_ = len(phases)
+        # J is kept per phase group without its scattering coefficient sigma_g(r)
+        # (smooth in r), and sigma_g is applied at each ray sample's own altitude:
+        # interpolating J itself in r smeared the 1.2 km aerosol layer over the
+        # r cells (orders >= 2 4-7 % off in haze at 16 r nodes).
         tview = np.exp(-tau_v) * ws[..., None]                                # (R, MU, S, W)
-        tview32 = tview.astype(np.float32)
+        rho_s = atm.densities(ri - atm.bottom_radius_m)                       # (C, R, MU, S)
+        tview32 = np.concatenate([tview * np.einsum("crms,cw->rmsw", rho_s[idx], sca[idx])
+                                  for idx in group_idx], axis=-1).astype(np.float32)
+        del rho_s
         gplan = _GatherPlan(mu_j, mgrid, m_r, geo, MUS_, NU_)
         prev = single_m
         E_ground = direct_ground
         total = float(np.sum(single_m))
         for order in range(2, st.max_orders + 1):
             t0 = time.perf_counter()
-            J = np.zeros((R_, n_muj, MUS_, NU_, W))
+            J = np.zeros((R_, n_muj, MUS_, NU_, G_ * W), dtype=np.float32)
             E_new = np.zeros((R_, MUS_, W))
-            for k, mu_s in enumerate(mus_n):
-                op = ops[k]
+
+            def density(k, prev=prev, E_ground=E_ground, J=J, E_new=E_new):
+                op, mu_s = ops[k], mus_n[k]
                 Lsky = _field_at(prev, phases, mgrid, m_r, k, op.src_mu, op.src_nu)   # (R, S, W)
                 Ls = Lsky + _ground_source(atm, depth, albedo, m_r, op.src_mu, op.src_nu, mu_s,
                                            E_ground, mgrid)
                 S_ = Ls.shape[1]
                 Lm = np.ascontiguousarray(Ls.transpose(1, 0, 2)).reshape(S_, R_ * W)
-                for g in range(len(phases)):
+                for g in range(G_):
                     Jg = (op.K[g] @ Lm).reshape(n_muj * NU_, R_, W).transpose(1, 0, 2)
-                    J[:, :, k, :, :] += (Jg * sig_r[g][:, None, :]).reshape(R_, n_muj, NU_, W)
+                    J[:, :, k, :, g * W:(g + 1) * W] = Jg.reshape(R_, n_muj, NU_, W)
                 # sky irradiance from the previous order's light (upper hemisphere only)
                 E_new[:, k] = np.einsum("s,rsw->rw", op.up_w, Lsky)
+
+            _for_each(density, range(MUS_))
             timings["density_s"] += time.perf_counter() - t0
             irradiance += E_new
             E_tab = E_new[0].copy()
@@ -780,7 +988,7 @@ def precompute(atm, wavelengths_nm, settings: TableSettings | None = None,
             t0 = time.perf_counter()
             # float32 halves the memory traffic of the gather (its cost); the
             # orders are summed in float64.
-            Sn = _gather(J.astype(np.float32), gplan, tview32, np.float32).astype(np.float64)
+            Sn = _gather(J, gplan, tview32, np.float32, groups=G_).astype(np.float64)
             timings["gather_s"] += time.perf_counter() - t0
             e = float(np.sum(Sn))
             prev_sum = np.sum(prev, axis=tuple(range(prev.ndim - 1)))

@@ -236,7 +236,10 @@ def test_committed_dataset_regenerates(name):
     np.testing.assert_array_equal(new.n, m.dataset.n)
     scale = np.max(np.abs(new.weights), axis=(1, 2), keepdims=True)   # per elevation
     assert np.max(np.abs(m.dataset.weights - new.weights) / scale) < 1e-6
-    assert new.meta["column_phase"] == meta["column_phase"]
+    # the column phase function: the same phases, weights to rounding
+    assert new.meta["column_phase"]["phases"] == meta["column_phase"]["phases"]
+    np.testing.assert_allclose(new.meta["column_phase"]["weights"], meta["column_phase"]["weights"],
+                               rtol=1e-9, atol=1e-12)
 
 
 def error_table(n_bases=(16, 32, 64, 128), sun_els=(1.5,) + SUN_ELS):

@@ -265,3 +265,90 @@ def test_haze_gets_the_finer_multiple_scattering_grid():
     # an explicit grid wins
     own = models.get("bruneton08", hazy, multiple_settings=dict(n_mu=32)).multiple_settings
     assert own.n_mu == 32 and own.n_mu_s == ms_hazy.n_mu_s
+
+
+@pytest.mark.parametrize("mu_map, nu_map", [("2017", "2017"), ("angle", "2017"), ("angle", "angle")])
+def test_grid_mappings_invert_and_keep_each_half_on_its_side(mu_map, nu_map):
+    """Every mu node maps back to its own index, within its half (ground rays
+    first); the nodes run nadir..horizon, horizon..zenith; nu nodes likewise."""
+    from core.geometry import horizon_mu
+    from core.scattering import Grid
+    atm = presets.load("earth")
+    g = Grid(atm.bottom_radius_m, atm.top_radius_m, 8, 32, 8, 12, mu_map=mu_map, nu_map=nu_map)
+    r = np.array([atm.bottom_radius_m, atm.bottom_radius_m + 1.0, atm.bottom_radius_m + 3e3,
+                  atm.bottom_radius_m + 4e4, atm.top_radius_m])
+    mu = g.mu_nodes(r)
+    h = g.half
+    hz = horizon_mu(r, atm.bottom_radius_m)[:, None]
+    assert np.all(mu[:, :h] < hz) and np.all(mu[:, h:] > hz)
+    assert np.all(np.diff(mu[:, :h], axis=1) <= 0) and np.all(np.diff(mu[:, h:], axis=1) <= 0)
+    np.testing.assert_allclose(mu[:, h], 1.0)
+    ground = np.zeros(mu.shape, bool)
+    ground[:, :h] = True
+    idx = g.mu_index(np.broadcast_to(r[:, None], mu.shape), mu, ground)
+    want = np.broadcast_to(np.arange(g.n_mu, dtype=float), mu.shape)
+    ok = np.isfinite(idx)
+    # on the ground every ground ray has length 0 (the 2017 map's ground half is degenerate)
+    if mu_map == "2017":
+        ok[0, :h] = False
+    # the two horizon nodes are nudged 1e-9 in mu off the horizon, onto their own side
+    hzn = np.zeros_like(ok)
+    hzn[:, [0, g.n_mu - 1]] = True
+    np.testing.assert_allclose(idx[ok & ~hzn], want[ok & ~hzn], atol=1e-6)
+    np.testing.assert_allclose(idx[ok & hzn], want[ok & hzn], atol=0.05)
+    nu = g.nu_nodes()
+    assert nu[0] == -1.0 and nu[-1] == 1.0 and np.all(np.diff(nu) > 0)
+    np.testing.assert_allclose(g.nu_index(nu), np.arange(g.n_nu), atol=1e-9)
+
+
+def test_angle_map_resolves_high_view_elevations_from_the_ground():
+    """The 2017 map gives the first sky cell on the ground ~35 deg of zenith
+    angle (100 km atmosphere, 48 nodes per half); the angle map < 4 deg."""
+    from core.scattering import Grid
+    atm = presets.load("earth")
+    cell = {}
+    for m in ("2017", "angle"):
+        g = Grid(atm.bottom_radius_m, atm.top_radius_m, 8, 96, 8, 8, mu_map=m)
+        mu = g.mu_nodes(np.array([atm.bottom_radius_m]))[0, g.half:]
+        cell[m] = np.degrees(np.max(np.abs(np.diff(np.arccos(mu)))))
+    assert cell["2017"] > 20.0 and cell["angle"] < 4.0, cell
+
+
+def test_equirect_rows_render_equals_the_4d_lookup():
+    """The per-row path of render_sliced (equirect rows, one mu each) gives the
+    4-D lookup's numbers, with shared and with separate nu grids."""
+    from core import colour, equirect
+    from core.models import bruneton08 as b8
+    atm = presets.load("earth-hazy")
+    wl = np.array([430.0, 550.0, 660.0])
+    v = equirect.directions(96, 48).reshape(-1, 3)
+    for nnu, nu_map in ((8, "2017"), (6, "angle")):
+        m = models.get("bruneton08", atm, settings=dict(n_r=8, n_mu=32, n_mu_s=8, n_nu=8, ray_samples=12),
+                       multiple_settings=dict(SMALL, max_orders=3, n_nu=nnu, nu_map=nu_map),
+                       use_cache=False)
+        for alt, el in ((0.0, 35.0), (1500.0, 3.0), (0.0, -6.0)):
+            tab = m.tables(wl, alt)
+            s = np.array([0.3, np.cos(np.radians(el)), np.sin(np.radians(el))])
+            s /= np.linalg.norm(s)
+            L4 = b8.render(atm, tab, v, s, alt, True)
+            assert b8._equal_runs(v[:, 2]) == 96
+            Ls = b8.render_sliced(atm, tab, v, s, alt, True)
+            np.testing.assert_allclose(Ls, L4, rtol=0, atol=2e-6 * np.max(L4))
+            P = colour.spectral_to_rgb_matrix(wl)
+            Lp = b8.render_sliced(atm, tab, v, s, alt, True, projection=P)
+            np.testing.assert_allclose(Lp, L4 @ P, rtol=0, atol=1e-5 * np.max(L4 @ P))
+
+
+def test_threaded_precompute_equals_the_serial_one(monkeypatch):
+    atm = presets.load("earth-hazy")
+    st = TableSettings(**dict(SMALL, n_r=6, n_mu=24, n_mu_s=6, max_orders=3))
+    out = {}
+    for n in ("1", "2"):
+        monkeypatch.setenv("SKYBAKE_THREADS", n)
+        out[n] = precompute(atm, [450.0, 650.0], st)
+    np.testing.assert_array_equal(out["1"].single, out["2"].single)
+    np.testing.assert_array_equal(out["1"].multiple, out["2"].multiple)
+    np.testing.assert_array_equal(out["1"].irradiance, out["2"].irradiance)
+    monkeypatch.setenv("SKYBAKE_THREADS", "two")
+    with pytest.raises(ValueError, match="SKYBAKE_THREADS = 'two'"):
+        precompute(atm, [450.0], st)
