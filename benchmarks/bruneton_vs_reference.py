@@ -81,18 +81,28 @@ def run(presets_, n_dirs, log=print):
     return rows
 
 
-#: Orders >= 2 grids of the grid study (r, mu, mu_s, nu), docs/bruneton_accuracy.md.
-GRID_STUDY = ((16, 64, 16, 8), (16, 128, 16, 8), (24, 128, 16, 8), (24, 128, 24, 12),
-              (16, 128, 24, 12), (16, 96, 24, 12))
-GRID_STUDY_ELEVATIONS_DEG = (90.0, 30.0, 10.0)
+#: Orders >= 2 settings of the grid study: (label, overrides of the preset's
+#: default multiple_settings), docs/bruneton_accuracy.md.
+GRID_STUDY = (
+    ("2017 mappings, 24 x 12 density quadrature", dict(n_mu_s=24, n_nu=12, mu_map="2017",
+                                                       nu_map="2017", mu_s_map="2017",
+                                                       density_theta=24)),
+    ("angle mappings, 24 x 12 density quadrature", dict(n_mu_s=24, n_nu=12, density_theta=24)),
+    ("angle mappings", dict(n_mu_s=24, n_nu=12)),
+    ("angle mappings", dict(n_mu_s=32, n_nu=16)),
+    ("default", dict()),
+    ("angle mappings", dict(n_mu_s=48, n_nu=32)),
+    ("angle mappings", dict(n_r=24)),
+)
+GRID_STUDY_ELEVATIONS_DEG = (90.0, 60.0, 30.0, 10.0, 2.0)
 
 
 def grid_study(preset, n_dirs, log=print):
-    """Bruneton 08 with each orders >= 2 grid of GRID_STUDY against the reference;
-    plus single scattering alone against the reference's (sun 60 deg)."""
+    """Bruneton 08 with each orders >= 2 setting of GRID_STUDY against the
+    reference; plus single scattering alone against the reference's (sun 60 deg)."""
     from dataclasses import replace
     from core import models, presets
-    from core.models.bruneton08 import DEFAULT_OPTIONS
+    from core.models.bruneton08 import default_multiple_settings
     atm = presets.load(preset)
     dirs = fibonacci_sphere(2 * n_dirs)
     dirs = dirs[dirs[:, 2] > 0.0]
@@ -103,12 +113,12 @@ def grid_study(preset, n_dirs, log=print):
         return np.array([0.0, np.cos(e), np.sin(e)])
 
     R = {el: ref.radiance(dirs, sun(el), 0.0, WAVELENGTHS_NM) for el in GRID_STUDY_ELEVATIONS_DEG}
-    out = ["| orders >= 2 grid (r x mu x mu_s x nu) | precompute | "
+    out = ["| orders >= 2 (r x mu x mu_s x nu, density quadrature) | precompute | "
            + " | ".join(f"sun {el:g} deg" for el in GRID_STUDY_ELEVATIONS_DEG) + " |",
            "|---|---|" + "---|" * len(GRID_STUDY_ELEVATIONS_DEG)]
-    base = DEFAULT_OPTIONS["multiple_settings"]
-    for n_r, n_mu, n_mus, n_nu in GRID_STUDY:
-        ms = replace(base, n_r=n_r, n_mu=n_mu, n_mu_s=n_mus, n_nu=n_nu)
+    base = default_multiple_settings(atm)
+    for label, over in GRID_STUDY:
+        ms = replace(base, **over)
         m = models.get("bruneton08", atm, multiple_settings=ms, altitude_slice=True,
                        use_cache=False)
         t0 = time.perf_counter()
@@ -116,7 +126,8 @@ def grid_study(preset, n_dirs, log=print):
         tp = time.perf_counter() - t0
         errs = [rms_rel(m.radiance(dirs, sun(el), 0.0, WAVELENGTHS_NM), R[el])
                 for el in GRID_STUDY_ELEVATIONS_DEG]
-        out.append(f"| {n_r} x {n_mu} x {n_mus} x {n_nu} | {tp:.1f} s | "
+        out.append(f"| {ms.n_r} x {ms.n_mu} x {ms.n_mu_s} x {ms.n_nu}, "
+                   f"{ms.density_theta} x {ms.density_phi}: {label} | {tp:.1f} s | "
                    + " | ".join(f"{100 * e:.2f} %" for e in errs) + " |")
         log(out[-1])
     b1 = models.get("bruneton08", atm, settings=dict(max_orders=1), altitude_slice=True,

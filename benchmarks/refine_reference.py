@@ -55,10 +55,14 @@ def levels():
                                    density_theta=d.density_theta // 2,
                                    density_phi=d.density_phi // 2)),
         "default": (n, d),
-        # 4/3 of the default grid in r, mu, mu_s; 1.5x the scattering-density
-        # quadrature and the texel-ray samples; twice the direct ray samples
-        "fine": (2 * n, replace(d, n_r=32, n_mu=128, n_mu_s=32, ray_samples=48,
-                                density_theta=48, density_phi=24)),
+        # 4/3 of the default grid in r, mu, mu_s, 1.5x in nu; 1.5x the
+        # scattering-density quadrature and the texel-ray samples; twice the
+        # direct ray samples
+        "fine": (2 * n, replace(d, n_r=d.n_r * 4 // 3, n_mu=d.n_mu * 4 // 3,
+                                n_mu_s=d.n_mu_s * 4 // 3, n_nu=d.n_nu * 3 // 2,
+                                ray_samples=d.ray_samples * 3 // 2,
+                                density_theta=d.density_theta * 3 // 2,
+                                density_phi=d.density_phi * 3 // 2)),
     }
 
 

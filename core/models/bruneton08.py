@@ -26,8 +26,8 @@ import numpy as np
 
 from .. import cache as cache_mod
 from ..geometry import distance_to_bottom, intersects_ground
-from ..scattering import (ENGINE_VERSION, Grid, OpticalDepthTable, TableSettings, Tables, _lerp_index, phase_groups,
-                          precompute)
+from ..scattering import (ENGINE_VERSION, Grid, OpticalDepthTable, TableSettings, Tables, _lerp_index,
+                          blend_mu_s, phase_groups, precompute)
 from .base import Capabilities, SkyModel
 
 DEFAULT_OPTIONS = {
@@ -36,16 +36,21 @@ DEFAULT_OPTIONS = {
     # for earth (5 orders) and earth-hazy (8 orders) with the sun above the
     # horizon; 4 fixed orders left earth-hazy 1-3 % low.
     "settings": TableSettings(max_orders=16, order_tolerance=1e-3),
-    # Orders >= 2 are smooth: a coarser grid and 16 ray samples (vs 32) change
-    # the sky by < 0.1 % RMS (sun 60 to -8 deg) at a third of the cost.
-    "multiple_settings": TableSettings(n_r=16, n_mu=64, n_mu_s=16, n_nu=8, max_orders=16,
-                                       order_tolerance=1e-3, ray_samples=16),
-    # Haze (turbidity >= HAZE_TURBIDITY) puts much of the sky into orders >= 2,
-    # whose aerosol lobe the grid above under-resolves (earth-hazy 6-10 % from
-    # the reference); this grid gives 2.5 % at ~2.5x the precompute
-    # (docs/bruneton_accuracy.md).
-    "haze_multiple_settings": TableSettings(n_r=16, n_mu=96, n_mu_s=24, n_nu=12, max_orders=16,
-                                            order_tolerance=1e-3, ray_samples=16),
+    # Orders >= 2 on a coarser grid than single scattering, on the "angle"
+    # mappings of mu, mu_s and nu (core.scattering.Grid), which resolve high view
+    # and sun elevations and the sun's surroundings; 32 polar nodes in the
+    # scattering-density quadrature (24 left orders >= 2 3 % off with a high sun).
+    "multiple_settings": TableSettings(n_r=16, n_mu=64, n_mu_s=24, n_nu=12, max_orders=16,
+                                       order_tolerance=1e-3, ray_samples=16, density_theta=32,
+                                       density_phi=12, mu_map="angle", nu_map="angle",
+                                       mu_s_map="angle"),
+    # Haze (turbidity >= HAZE_TURBIDITY) puts half the sky into orders >= 2, and
+    # their aerosol lobe around the sun needs more mu, mu_s and nu nodes
+    # (docs/bruneton_accuracy.md has the grid study).
+    "haze_multiple_settings": TableSettings(n_r=16, n_mu=96, n_mu_s=40, n_nu=24, max_orders=16,
+                                            order_tolerance=1e-3, ray_samples=16, density_theta=32,
+                                            density_phi=12, mu_map="angle", nu_map="angle",
+                                            mu_s_map="angle"),
     "altitude_slice": False,
     "use_cache": True,
     "cache_dir": None,
@@ -79,8 +84,8 @@ class Bruneton08(SkyModel):
 
     Options: ``settings`` (TableSettings or dict) for the single-scattering
     table; ``multiple_settings`` for orders >= 2 (``"same"`` for the full
-    4-D grid at every order, as in 2017; default: a 16 x 64 x 16 x 8 grid, or
-    16 x 96 x 24 x 12 from turbidity ``HAZE_TURBIDITY`` up); ``altitude_slice`` (precompute the
+    4-D grid at every order, as in 2017; default: a 16 x 64 x 24 x 12 grid, or
+    16 x 96 x 40 x 24 from turbidity ``HAZE_TURBIDITY`` up, on the "angle" mappings); ``altitude_slice`` (precompute the
     single-scattering table only at the altitudes asked for); ``use_cache``,
     ``cache_dir``; ``exact_camera_slice`` (default True: with full tables,
     compute the single-scattering slice at the camera's exact altitude rather
@@ -177,9 +182,8 @@ class Bruneton08(SkyModel):
             depth.tau = a["tau"]
             depth.n_r, depth.n_mu = depth.tau.shape[:2]
             depth.set_columns(a.get("depth_columns"), a.get("depth_extinction"))
-            grid = Grid(atm.bottom_radius_m, atm.top_radius_m, st.n_r, st.n_mu, st.n_mu_s, st.n_nu, st.mu_s_min)
-            mgrid = Grid(atm.bottom_radius_m, atm.top_radius_m, mst.n_r, mst.n_mu, mst.n_mu_s, mst.n_nu,
-                         mst.mu_s_min)
+            grid = Grid.from_settings(atm, st)
+            mgrid = Grid.from_settings(atm, mst)
             multiple = a.get("multiple")
             t = Tables(grid=grid, wavelengths_nm=np.asarray(wl), depth=depth,
                        phase_groups=[g[0] for g in phase_groups(atm)], single=a["single"],
@@ -381,6 +385,136 @@ def _lookup_mu_nu(grid, flat, r0, mu, mu_s, nu, rows, dt):
     return np.take(rt, base, axis=0) * (1 - f) + np.take(rt, base + 1, axis=0) * f
 
 
+def _equal_runs(mu, min_len=8):
+    """Length of the runs of equal mu when ``mu`` is a sequence of equal-length
+    runs of constant mu (the rows of an equirect texture), else 0."""
+    n = mu.size
+    if n < min_len:
+        return 0
+    starts = np.flatnonzero(mu[1:] != mu[:-1]) + 1
+    k = starts.size + 1
+    length = n // k
+    if length < min_len or length * k != n:
+        return 0
+    if not np.array_equal(starts, np.arange(1, k) * length):
+        return 0
+    return int(length)
+
+
+class _RowContext:
+    """Per-pixel work of ``render_sliced`` for whole texture rows.
+
+    A row has one mu: the tables' mu interpolation, the nu range allowed for
+    (mu, mu_s), the ground distance and transmittance are per row; per pixel
+    only nu is interpolated, once for single and multiple scattering together
+    when their nu nodes coincide. The ground irradiance table, linear in the
+    wavelengths, is projected per row (times the row's transmittance and
+    albedo) over the mu_s range the row visits. The same numbers as the
+    general path, in a different order.
+    """
+
+    def __init__(self, g, mg, single_flat, multi_flat, phases, K, r0, mu_s, dt, depth, bottom,
+                 albedo, E_tab, P):
+        self.g, self.mg = g, mg
+        self.single_flat, self.multi_flat = single_flat, multi_flat
+        self.phases, self.K, self.r0, self.mu_s, self.dt = phases, K, r0, mu_s, dt
+        self.depth, self.bottom, self.albedo, self.E_tab = depth, bottom, albedo, E_tab
+        self.P = P
+        self.shared_nu = (multi_flat is not None and mg.n_nu == g.n_nu and mg.nu_map == g.nu_map)
+
+    def _row_tables(self, grid, flat, mu_u):
+        """(R, NU, C) tables at each row's mu and their differences along nu."""
+        NU = grid.n_nu
+        _, i_m, f_m = grid.mu_cell(np.full_like(mu_u, self.r0), mu_u)
+        T = flat.reshape(-1, NU, flat.shape[1])
+        f = f_m.astype(self.dt)[:, None, None]
+        rt = T[i_m] * (1 - f) + T[i_m + 1] * f
+        d = np.zeros_like(rt)
+        d[:, :-1] = rt[:, 1:] - rt[:, :-1]
+        return rt, d
+
+    def _nu_cells(self, grid, nu, mu_u):
+        """Flat lower-node index (R, n) into (R * NU) rows and the fraction."""
+        NU = grid.n_nu
+        sq = np.sqrt(np.maximum((1 - mu_u * mu_u) * (1 - self.mu_s * self.mu_s), 0.0))
+        lo, hi = (mu_u * self.mu_s - sq)[:, None], (mu_u * self.mu_s + sq)[:, None]
+        x = grid.nu_index(np.clip(nu, lo, hi))
+        i0 = np.minimum(x.astype(np.int32), NU - 2)
+        f = (x - i0).astype(self.dt)
+        i0 += (np.arange(mu_u.size, dtype=np.int32) * NU)[:, None]
+        return i0, f
+
+    @staticmethod
+    def _lerp(rt, d, idx, f):
+        C = rt.shape[-1]
+        v = np.take(rt.reshape(-1, C), idx, axis=0)
+        v += f[..., None] * np.take(d.reshape(-1, C), idx, axis=0)
+        return v
+
+    def render(self, mu_u, nu, ground):
+        """Radiance (R, n, K) for rows of view zenith cosines ``mu_u`` (R,) and nu (R, n)."""
+        K, dt = self.K, self.dt
+        G = len(self.phases)
+        parts = []
+        if G:
+            parts.append(self._row_tables(self.g, self.single_flat, mu_u))
+        if self.multi_flat is not None:
+            mt = self._row_tables(self.mg, self.multi_flat, mu_u)
+            if self.shared_nu and G:
+                parts[0] = tuple(np.concatenate([a, b], axis=-1) for a, b in zip(parts[0], mt))
+            else:
+                parts.append(mt)
+        L = np.zeros(nu.shape + (K,), dtype=dt)
+        vals = []
+        for k, (rt, d) in enumerate(parts):
+            grid = self.g if (k == 0 and G) else self.mg
+            idx, f = self._nu_cells(grid, nu, mu_u)
+            vals.append(self._lerp(rt, d, idx, f))
+        A = vals[0] if G else None
+        for k, ph in enumerate(self.phases):
+            L += np.asarray(ph(nu), dtype=dt)[..., None] * A[..., k * K:(k + 1) * K]
+        if self.multi_flat is not None:
+            L += vals[0][..., G * K:] if (self.shared_nu and G) else vals[-1]
+        if ground:
+            self._ground(L, mu_u, nu)
+        return L.reshape(-1, K)
+
+    def _ground(self, L, mu_u, nu):
+        r0, bottom = self.r0, self.bottom
+        hit = intersects_ground(np.full_like(mu_u, r0), mu_u, bottom)
+        rows = np.flatnonzero(hit)
+        if rows.size == 0:
+            return
+        mh = mu_u[rows]
+        rr = np.full_like(mh, r0)
+        d_u = distance_to_bottom(rr, mh, bottom)
+        mu_g = np.clip((rr * mh + d_u) / bottom, -1, 1)
+        tau = np.maximum(self.depth.lookup(np.full_like(rr, bottom), -mu_g) -
+                         self.depth.lookup(rr, -mh), 0.0)
+        fac = np.exp(-tau) * (self.albedo / np.pi)[None, :]                   # (Rg, W)
+        E = self.E_tab
+        n_e = E.shape[0]
+        mus_g = np.clip((r0 * self.mu_s + d_u[:, None] * nu[rows]) / bottom, -1, 1)
+        x = (mus_g + 1.0) * (0.5 * (n_e - 1))
+        i0 = np.minimum(x.astype(np.int32), n_e - 2)
+        f = (x - i0).astype(np.float32)
+        lo, hi = i0.min(axis=1), i0.max(axis=1) + 2
+        tabs, off = [], np.zeros(rows.size, dtype=np.int32)
+        pos = 0
+        for q in range(rows.size):
+            M = (fac[q][:, None] * self.P).astype(np.float32)                   # (W, K)
+            tabs.append(E[lo[q]:hi[q]] @ M)
+            off[q] = pos - lo[q]
+            pos += hi[q] - lo[q]
+        Tg = np.concatenate(tabs, axis=0)
+        Dg = np.zeros_like(Tg)
+        Dg[:-1] = Tg[1:] - Tg[:-1]
+        idx = i0 + off[:, None]
+        Eg = np.take(Tg, idx, axis=0)
+        Eg += f[..., None] * np.take(Dg, idx, axis=0)
+        L[rows] += Eg.astype(self.dt)
+
+
 #: Samples of the ground-irradiance table of ``render_sliced``, uniform in mu_s
 #: on [-1, 1] (spacing 0.03 deg near the horizon, finer than the solar disc).
 GROUND_IRRADIANCE_SAMPLES = 8193
@@ -448,14 +582,30 @@ def render_sliced(atm, tab: Tables, view_dirs, sun_dir, altitude_m, ground=True,
     if tab.multiple is not None:
         mr_w = _slice_weights(mg.r_index(np.asarray(r0)), mg.n_r)
         ms_w = _slice_weights(mg.mu_s_index(np.asarray(mu_s)), mg.n_mu_s)
-        multi_flat = np.ascontiguousarray((_sliced_table(tab.multiple, mr_w, ms_w) @ P)
-                                          .reshape(-1, K), dtype=dt)
+        if len(ms_w) == 2:      # geometric in mu_s, as Tables.multiple_scattering
+            sl = blend_mu_s(_sliced_table(tab.multiple, mr_w, [(ms_w[0][0], 1.0)]),
+                            _sliced_table(tab.multiple, mr_w, [(ms_w[1][0], 1.0)]), ms_w[1][1])
+        else:
+            sl = _sliced_table(tab.multiple, mr_w, ms_w)
+        multi_flat = np.ascontiguousarray((sl @ P).reshape(-1, K), dtype=dt)
     # ground: Lambertian, T(camera -> ground) albedo / pi (E_direct + E_indirect)(ground mu_s)
     albedo = np.asarray(atm.ground_albedo(wl), dtype=np.float64)
     a_sun = atm.sun_angular_radius_rad
     N = view_dirs.shape[0]
     out = np.empty((N, K), dtype=dt)
     E_tab = None
+    run = _equal_runs(view_dirs[:, 2])
+    if run:
+        # rows of an equirect texture: per-row tables, per-pixel work only in nu
+        E_tab = _ground_irradiance_table(atm, tab, bottom, a_sun) if ground else None
+        ctx = _RowContext(g, mg, single_flat, multi_flat, tab.phase_groups, K, r0, mu_s, dt,
+                          depth=tab.depth, bottom=bottom, albedo=albedo, E_tab=E_tab, P=P)
+        step = max(1, chunk // run) * run
+        for a in range(0, N, step):
+            v = view_dirs[a:a + step]
+            out[a:a + step] = ctx.render(np.clip(v[::run, 2], -1.0, 1.0),
+                                         np.clip(v @ s, -1.0, 1.0).reshape(-1, run), ground)
+        return out
     for a in range(0, N, chunk):
         v = view_dirs[a:a + chunk]
         mu = np.clip(v[:, 2], -1.0, 1.0)
