@@ -12,7 +12,7 @@ cold. Cases (earth preset, 3 wavelengths 440/550/680 nm, sun at 30 deg):
 
 * ``full``: 4-D precompute, single and orders 2-4 on 32x128x32x8
   (``Bruneton08(settings=TableSettings(), multiple_settings="same")``);
-* ``default``: the model's defaults (single 32x128x32x8, orders on 16x64x24x12);
+* ``default``: the model's defaults (single 32x128x32x8, orders on 16x64x24x8);
 * ``ground``: ground-only precompute (``altitude_slice=True``, altitude 0);
 * ``bake_cached``: ``model.radiance`` on 2048x1024 equirect directions from
   tables already in memory (the precompute is not timed);
@@ -265,7 +265,7 @@ def markdown(res):
              base_proc, base_proc_cpu, b.get("peak_rss_mib"), None, "baseline_proc")]
     names = {
         "full": "Full 4-D precompute 32x128x32x8, orders 2-4 on the same grid",
-        "default": "Default precompute (single 32x128x32x8, adaptive orders on 16x64x24x12)",
+        "default": "Default precompute (single 32x128x32x8, adaptive orders on 16x64x24x8)",
         "ground": "Ground-only precompute (altitude_slice=True)",
         "bake_cached": "2048x1024 radiance from tables in memory",
         "bake_disk": "2048x1024 radiance, tables from the disk cache (load + evaluate)",

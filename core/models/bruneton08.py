@@ -40,7 +40,7 @@ DEFAULT_OPTIONS = {
     # mappings of mu, mu_s and nu (core.scattering.Grid), which resolve high view
     # and sun elevations and the sun's surroundings; 32 polar nodes in the
     # scattering-density quadrature (24 left orders >= 2 3 % off with a high sun).
-    "multiple_settings": TableSettings(n_r=16, n_mu=64, n_mu_s=24, n_nu=12, max_orders=16,
+    "multiple_settings": TableSettings(n_r=16, n_mu=64, n_mu_s=24, n_nu=8, max_orders=16,
                                        order_tolerance=1e-3, ray_samples=16, density_theta=32,
                                        density_phi=12, mu_map="angle", nu_map="angle",
                                        mu_s_map="angle"),
@@ -84,7 +84,7 @@ class Bruneton08(SkyModel):
 
     Options: ``settings`` (TableSettings or dict) for the single-scattering
     table; ``multiple_settings`` for orders >= 2 (``"same"`` for the full
-    4-D grid at every order, as in 2017; default: a 16 x 64 x 24 x 12 grid, or
+    4-D grid at every order, as in 2017; default: a 16 x 64 x 24 x 8 grid, or
     16 x 96 x 40 x 24 from turbidity ``HAZE_TURBIDITY`` up, on the "angle" mappings); ``altitude_slice`` (precompute the
     single-scattering table only at the altitudes asked for); ``use_cache``,
     ``cache_dir``; ``exact_camera_slice`` (default True: with full tables,
