@@ -639,8 +639,8 @@ def _graded_nodes(d, s_p, n):
     ground: its end) gets all n nodes on its one piece. A grazing ray 900 km
     long then has nodes where its first hundred km are, which uniform nodes
     missed: the horizon seen from 1 m up came out 55 % too dark. Upward rays
-    used to spend half their nodes on the empty piece before the start: in
-    haze that left orders >= 2 7 % off at 16 nodes.
+    used to spend half their nodes on the empty piece before the start: with
+    16 nodes that left haze's orders >= 2 7.4 % off (3.9 % after).
     """
     d = np.asarray(d, dtype=np.float64)
     s_p = np.broadcast_to(np.asarray(s_p, dtype=np.float64), d.shape)
@@ -948,7 +948,8 @@ def precompute(atm, wavelengths_nm, settings: TableSettings | None = None,
         # J is kept per phase group without its scattering coefficient sigma_g(r)
         # (smooth in r), and sigma_g is applied at each ray sample's own altitude:
         # interpolating J itself in r smeared the 1.2 km aerosol layer over the
-        # r cells (orders >= 2 4-7 % off in haze at 16 r nodes).
+        # r cells (in haze, with the sun overhead, orders >= 2 at 16 r nodes were
+        # 3.9 % from the reference's 24 r nodes, now 0.9 %).
         tview = np.exp(-tau_v) * ws[..., None]                                # (R, MU, S, W)
         rho_s = atm.densities(ri - atm.bottom_radius_m)                       # (C, R, MU, S)
         tview32 = np.concatenate([tview * np.einsum("crms,cw->rmsw", rho_s[idx], sca[idx])
