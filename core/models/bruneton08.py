@@ -15,7 +15,11 @@ are moved to where the view ray enters it (2017 ``GetSkyRadiance``).
 Departures from 2017, all in :mod:`core.scattering`: optical depth instead
 of transmittance in the transmittance table, no interpolation across the
 horizon, scattering density as a matrix product, orders >= 2 on their own
-(coarser by default) grid, adaptive order count, tables cached on disk.
+(coarser by default) grid with mappings of mu, mu_s and nu that resolve the
+zenith, a high sun and the sun's surroundings (``Grid``), J gathered per
+phase function with its scattering coefficient at each sample's altitude,
+orders >= 2 interpolated geometrically in mu_s, adaptive order count,
+tables cached on disk.
 """
 from __future__ import annotations
 
