@@ -131,8 +131,8 @@ class Grid:
     # Two mappings of each half of the mu axis to x in [0, 1] (x = 1 on the horizon):
     # "2017": x linear in the distance to the ground or to the top (2017
     #   ``GetScatteringTextureUvwzFromRMuMuSNu``). Seen from the ground it puts
-    #   few nodes overhead: with a 100 km atmosphere the first sky cell spans
-    #   zenith angles 0-35 deg at 48 nodes per half.
+    #   few nodes overhead: with a 60 km atmosphere the first sky cell spans
+    #   zenith angles 0-39 deg at 48 nodes per half.
     # "angle": the angle from the horizon direction, a = A (1 - x)^2, with A the
     #   half's angular range at r: the cell at the horizon spans A / (n - 1)^2,
     #   the one at the zenith (or nadir) about 2 A / (n - 1), for n nodes per half.
@@ -543,9 +543,9 @@ def _multiple_lookup(table, c):
 def blend_mu_s(lo, hi, f):
     """Interpolate multiple scattering between two mu_s nodes: lo^(1-f) hi^f where
     both are positive (exact for a sky that falls exponentially with the sun's
-    elevation, as in twilight, and within 1e-3 of linear by day), linear
-    elsewhere. Against the reference with the sun 4-8 deg below the horizon
-    this takes the clear sky from 6-24 % to 1-3 % RMS."""
+    elevation, as in twilight), linear elsewhere. Against the reference with
+    the sun 4-8 deg below the horizon it takes the clear sky from 5.6-24 % to
+    1.3-7 % RMS; with the sun above 10 deg the error moves by < 0.02 %."""
     lo = np.asarray(lo)
     hi = np.asarray(hi)
     f = np.asarray(f, dtype=lo.dtype if lo.dtype.kind == "f" else np.float64)
@@ -948,8 +948,8 @@ def precompute(atm, wavelengths_nm, settings: TableSettings | None = None,
         # J is kept per phase group without its scattering coefficient sigma_g(r)
         # (smooth in r), and sigma_g is applied at each ray sample's own altitude:
         # interpolating J itself in r smeared the 1.2 km aerosol layer over the
-        # r cells (in haze, with the sun overhead, orders >= 2 at 16 r nodes were
-        # 3.9 % from the reference's 24 r nodes, now 0.9 %).
+        # r cells (in haze, with the sun overhead, the default grid's orders >= 2
+        # were 3.9 % from those on the reference's settings; 0.9 % with this).
         tview = np.exp(-tau_v) * ws[..., None]                                # (R, MU, S, W)
         rho_s = atm.densities(ri - atm.bottom_radius_m)                       # (C, R, MU, S)
         tview32 = np.concatenate([tview * np.einsum("crms,cw->rmsw", rho_s[idx], sca[idx])

@@ -302,8 +302,8 @@ def test_grid_mappings_invert_and_keep_each_half_on_its_side(mu_map, nu_map):
 
 
 def test_angle_map_resolves_high_view_elevations_from_the_ground():
-    """The 2017 map gives the first sky cell on the ground ~35 deg of zenith
-    angle (100 km atmosphere, 48 nodes per half); the angle map < 4 deg."""
+    """The 2017 map gives the first sky cell on the ground 39 deg of zenith
+    angle (60 km atmosphere, 48 nodes per half); the angle map < 4 deg."""
     from core.scattering import Grid
     atm = presets.load("earth")
     cell = {}

@@ -32,7 +32,7 @@ from .bruneton08 import Bruneton08
 DEFAULT_OPTIONS = {
     "ray_samples": 96,
     # Orders >= 2 on the "angle" mappings of mu, mu_s and nu (core.scattering.Grid):
-    # the 2017 mappings leave one cell for view zenith angles 0-35 deg, one for
+    # the 2017 mappings leave one cell for view zenith angles 0-39 deg, one for
     # sun elevations 40-90 deg, and 0-30 deg around the sun; docs/reference.md.
     "multiple_settings": TableSettings(n_r=24, n_mu=96, n_mu_s=48, n_nu=32, ray_samples=24,
                                        density_theta=32, density_phi=16, max_orders=40,
