@@ -160,8 +160,12 @@ class Grid:
         # The nodes at x = 1 (j = 0 and j = n_mu - 1) sit exactly on the horizon,
         # where a ray is tangent to the ground; nudge every node to its own side
         # (a sky node classified as a ground ray would lose its whole path).
-        mu = np.clip(np.concatenate([mug, mus], axis=1), -1.0, 1.0)
-        hz = horizon_mu(r[:, 0], self.bottom)
+        return self._nudge(r[:, 0], np.clip(np.concatenate([mug, mus], axis=1), -1.0, 1.0))
+
+    def _nudge(self, r, mu):
+        """Move each half's nodes 1e-9 off the horizon onto their own side."""
+        h = self.half
+        hz = horizon_mu(r, self.bottom)
         eps = 1e-9
         mu[:, :h] = np.minimum(mu[:, :h], (hz - eps)[:, None])
         mu[:, h:] = np.maximum(mu[:, h:], (hz + eps)[:, None])
@@ -175,12 +179,7 @@ class Grid:
         xs = np.arange(h) / (h - 1)                      # sky half: zenith .. horizon
         mug = np.cos(th + (np.pi - th) * (1.0 - xg[None, :]) ** 2)
         mus = np.cos(th - th * (1.0 - xs[None, :]) ** 2)
-        mu = np.concatenate([mug, mus], axis=1)
-        hz = horizon_mu(r, self.bottom)
-        eps = 1e-9
-        mu[:, :h] = np.minimum(mu[:, :h], (hz - eps)[:, None])
-        mu[:, h:] = np.maximum(mu[:, h:], (hz + eps)[:, None])
-        return np.clip(mu, -1.0, 1.0)
+        return self._nudge(r, np.concatenate([mug, mus], axis=1))
 
     def _mu_index_angle(self, r, mu, ground):
         th = self._horizon_angle(r)
@@ -384,10 +383,10 @@ def _for_each(fn, items):
     n = _workers()
     if n == 1 or len(items) < 2:
         return [fn(i) for i in items]
-    if _POOL is None or _POOL._max_workers != n:
+    if _POOL is None or _POOL[0] != n:
         from concurrent.futures import ThreadPoolExecutor
-        _POOL = ThreadPoolExecutor(max_workers=n, thread_name_prefix="skybake")
-    return list(_POOL.map(fn, items))
+        _POOL = (n, ThreadPoolExecutor(max_workers=n, thread_name_prefix="skybake"))
+    return list(_POOL[1].map(fn, items))
 
 
 @functools.lru_cache(maxsize=64)
@@ -543,9 +542,7 @@ def _multiple_lookup(table, c):
 def blend_mu_s(lo, hi, f):
     """Interpolate multiple scattering between two mu_s nodes: lo^(1-f) hi^f where
     both are positive (exact for a sky that falls exponentially with the sun's
-    elevation, as in twilight), linear elsewhere. Against the reference with
-    the sun 4-8 deg below the horizon it takes the clear sky from 5.6-24 % to
-    1.3-7 % RMS; with the sun above 10 deg the error moves by < 0.02 %."""
+    elevation, as in twilight), linear elsewhere (docs/bruneton_accuracy.md)."""
     lo = np.asarray(lo)
     hi = np.asarray(hi)
     f = np.asarray(f, dtype=lo.dtype if lo.dtype.kind == "f" else np.float64)
@@ -639,8 +636,8 @@ def _graded_nodes(d, s_p, n):
     ground: its end) gets all n nodes on its one piece. A grazing ray 900 km
     long then has nodes where its first hundred km are, which uniform nodes
     missed: the horizon seen from 1 m up came out 55 % too dark. Upward rays
-    used to spend half their nodes on the empty piece before the start: with
-    16 nodes that left haze's orders >= 2 7.4 % off (3.9 % after).
+    used to spend half their nodes on the empty piece before the start
+    (docs/bruneton_accuracy.md, fix 5).
     """
     d = np.asarray(d, dtype=np.float64)
     s_p = np.broadcast_to(np.asarray(s_p, dtype=np.float64), d.shape)
@@ -948,8 +945,7 @@ def precompute(atm, wavelengths_nm, settings: TableSettings | None = None,
         # J is kept per phase group without its scattering coefficient sigma_g(r)
         # (smooth in r), and sigma_g is applied at each ray sample's own altitude:
         # interpolating J itself in r smeared the 1.2 km aerosol layer over the
-        # r cells (in haze, with the sun overhead, the default grid's orders >= 2
-        # were 3.9 % from those on the reference's settings; 0.9 % with this).
+        # r cells (docs/bruneton_accuracy.md, fix 4).
         tview = np.exp(-tau_v) * ws[..., None]                                # (R, MU, S, W)
         rho_s = atm.densities(ri - atm.bottom_radius_m)                       # (C, R, MU, S)
         tview32 = np.concatenate([tview * np.einsum("crms,cw->rmsw", rho_s[idx], sca[idx])

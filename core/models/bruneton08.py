@@ -43,7 +43,8 @@ DEFAULT_OPTIONS = {
     # Orders >= 2 on a coarser grid than single scattering, on the "angle"
     # mappings of mu, mu_s and nu (core.scattering.Grid), which resolve high view
     # and sun elevations and the sun's surroundings; 32 polar nodes in the
-    # scattering-density quadrature (24 left orders >= 2 3 % off with a high sun).
+    # scattering-density quadrature (24 left orders >= 2 3 % off with a high sun:
+    # benchmarks/multiple_scattering_study.py --preset earth).
     "multiple_settings": TableSettings(n_r=16, n_mu=64, n_mu_s=24, n_nu=8, max_orders=16,
                                        order_tolerance=1e-3, ray_samples=16, density_theta=32,
                                        density_phi=12, mu_map="angle", nu_map="angle",
@@ -350,43 +351,20 @@ def _bilinear(flat, idx, w, dtype):
     return out
 
 
-def _runs(mu):
-    """(run id per direction, mu of each run) when directions come in runs of
-    equal mu (rows of an equirect texture) at least 4 long on average, else None."""
-    n = mu.size
-    if n < 8:
-        return None
-    starts = np.concatenate([[0], np.flatnonzero(mu[1:] != mu[:-1]) + 1])
-    if starts.size * 4 > n:
-        return None
-    rid = np.repeat(np.arange(starts.size), np.diff(np.append(starts, n)))
-    return rid, mu[starts]
+def _lookup_mu_nu(grid, flat, r0, mu, mu_s, nu, dt):
+    """Bilinear (mu, nu) lookup of a sliced table ``flat`` (MU*NU, C): (N, C)."""
+    idx, w = _mu_nu_corners(grid, r0, mu, mu_s, nu)
+    return _bilinear(flat, idx, w, dt)
 
 
-def _lookup_mu_nu(grid, flat, r0, mu, mu_s, nu, rows, dt):
-    """Bilinear (mu, nu) lookup of a sliced table ``flat`` (MU*NU, C): (N, C).
-
-    With ``rows`` (see ``_runs``) the mu interpolation is done once per run
-    (a (runs, NU, C) table) and each direction only interpolates in nu: the
-    same numbers, half the per-direction work.
-    """
-    if rows is None:
-        idx, w = _mu_nu_corners(grid, r0, mu, mu_s, nu)
-        return _bilinear(flat, idx, w, dt)
-    rid, mu_u = rows
-    NU = grid.n_nu
-    idx, w = _mu_nu_corners(grid, r0, mu_u, mu_s, np.zeros_like(mu_u))
-    i_m = idx[0] // NU                                    # lower mu node of each run
-    f_m = w[2] + w[3]
-    T = flat.reshape(-1, NU, flat.shape[1])
-    rt = (T[i_m] * (1 - f_m).astype(dt)[:, None, None] +
-          T[i_m + 1] * f_m.astype(dt)[:, None, None]).reshape(-1, flat.shape[1])
-    sq = np.sqrt(np.maximum((1 - mu_u * mu_u) * (1 - mu_s * mu_s), 0.0))
-    lo, hi = (mu_u * mu_s - sq)[rid], (mu_u * mu_s + sq)[rid]
-    i_n, f_n = _lerp_index(grid.nu_index(np.clip(nu, lo, hi)), NU)
-    base = rid * NU + i_n
-    f = f_n.astype(dt)[:, None]
-    return np.take(rt, base, axis=0) * (1 - f) + np.take(rt, base + 1, axis=0) * f
+def _ground_factor(depth, r0, mu, bottom, albedo):
+    """For view zenith cosines ``mu`` (U,) that hit the ground from radius r0:
+    distance to the ground (U,) and T(camera -> ground) albedo / pi (U, W)."""
+    rr = np.full_like(mu, r0)
+    d = distance_to_bottom(rr, mu, bottom)
+    mu_g = np.clip((rr * mu + d) / bottom, -1, 1)
+    tau = np.maximum(depth.lookup(np.full_like(rr, bottom), -mu_g) - depth.lookup(rr, -mu), 0.0)
+    return d, np.exp(-tau) * (albedo / np.pi)[None, :]
 
 
 def _equal_runs(mu, min_len=8):
@@ -489,13 +467,7 @@ class _RowContext:
         rows = np.flatnonzero(hit)
         if rows.size == 0:
             return
-        mh = mu_u[rows]
-        rr = np.full_like(mh, r0)
-        d_u = distance_to_bottom(rr, mh, bottom)
-        mu_g = np.clip((rr * mh + d_u) / bottom, -1, 1)
-        tau = np.maximum(self.depth.lookup(np.full_like(rr, bottom), -mu_g) -
-                         self.depth.lookup(rr, -mh), 0.0)
-        fac = np.exp(-tau) * (self.albedo / np.pi)[None, :]                   # (Rg, W)
+        d_u, fac = _ground_factor(self.depth, r0, mu_u[rows], bottom, self.albedo)   # (Rg, W)
         E = self.E_tab
         n_e = E.shape[0]
         mus_g = np.clip((r0 * self.mu_s + d_u[:, None] * nu[rows]) / bottom, -1, 1)
@@ -615,25 +587,19 @@ def render_sliced(atm, tab: Tables, view_dirs, sun_dir, altitude_m, ground=True,
         mu = np.clip(v[:, 2], -1.0, 1.0)
         nu = np.clip(v @ s, -1.0, 1.0)
         L = np.zeros((mu.size, K), dtype=dt)
-        rows = _runs(mu)
         if G:
-            A = _lookup_mu_nu(g, single_flat, r0, mu, mu_s, nu, rows, dt)
+            A = _lookup_mu_nu(g, single_flat, r0, mu, mu_s, nu, dt)
             for k, ph in enumerate(tab.phase_groups):
                 L += np.asarray(ph(nu), dtype=dt)[:, None] * A[:, k * K:(k + 1) * K]
         if multi_flat is not None:
-            L += _lookup_mu_nu(mg, multi_flat, r0, mu, mu_s, nu, rows, dt)
+            L += _lookup_mu_nu(mg, multi_flat, r0, mu, mu_s, nu, dt)
         if ground:
             hit = intersects_ground(np.full_like(mu, r0), mu, bottom)
             if np.any(hit):
                 muh, nuh = mu[hit], nu[hit]
-                # rows of an equirect grid share mu: the mu-only factors once per value
+                # directions often share mu: the mu-only factors once per value
                 uniq, inv = np.unique(muh, return_inverse=True)
-                ru = np.full_like(uniq, r0)
-                d_u = distance_to_bottom(ru, uniq, bottom)
-                mu_g = np.clip((ru * uniq + d_u) / bottom, -1, 1)
-                tau = np.maximum(tab.depth.lookup(np.full_like(ru, bottom), -mu_g) -
-                                 tab.depth.lookup(ru, -uniq), 0.0)
-                fac = np.exp(-tau) * (albedo / np.pi)[None, :]             # (U, W)
+                d_u, fac = _ground_factor(tab.depth, r0, uniq, bottom, albedo)   # (U, W)
                 mus_g = np.clip((r0 * mu_s + d_u[inv] * nuh) / bottom, -1, 1)
                 if E_tab is None:
                     E_tab = _ground_irradiance_table(atm, tab, bottom, a_sun)
