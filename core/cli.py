@@ -1,7 +1,7 @@
 """Headless command line: ``skybake`` (console script) and ``python -m skybake``.
 
-Subcommands: ``bake`` (one texture), ``batch`` (a TOML plan of many bakes,
-optionally in worker processes), ``sun`` (solar position), ``presets``
+Subcommands: ``bake`` (one texture), ``batch`` (a TOML plan of many bakes and sweeps,
+in worker processes or on a Dask cluster), ``sun`` (solar position), ``presets``
 (list / show), ``models`` (list with capabilities), ``lut`` (export Bruneton
 tables through ``core.lut``), and, registered only where their packages are
 beside ``core``: ``compare`` (``addon.compare_cli``, bpy) and ``report``
