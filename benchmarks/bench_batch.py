@@ -15,7 +15,7 @@ table builds, and checks: speed-up >= 1.7 on the Dask engine, and table
 builds == distinct atmospheres (2) in every run. The figures are noisy
 while other work runs on the machine: the load average is printed.
 
-    python benchmarks/bench_batch.py [--bakes 200] [--json out.json]
+    python benchmarks/bench_batch.py [--bakes 200] [--repeat 3] [--json out.json]
     python benchmarks/bench_batch.py --calibrate      # core.batch.estimate.COSTS
 """
 from __future__ import annotations
@@ -112,6 +112,9 @@ def main(argv=None) -> int:
     ap.add_argument("--calibrate", action="store_true",
                     help="measure the per-model costs of core.batch.estimate instead")
     ap.add_argument("--skip-local", action="store_true", help="Dask engine runs only")
+    ap.add_argument("--repeat", type=int, default=1, metavar="N",
+                    help="run the whole sequence N times (alternating 1 and 2 workers) and "
+                         "judge the median speed-up: steadier on a busy machine")
     a = ap.parse_args(argv)
     if a.calibrate:
         calibrate()
@@ -122,22 +125,28 @@ def main(argv=None) -> int:
     out = []
     print(f"{'engine':<7}{'workers':>8}{'tables':>9}{'bakes':>7}{'wall s':>9}{'bakes/s':>9}"
           f"{'built':>7}{'load':>6}")
-    for engine, w, tables in runs:
-        r = one_run(engine, w, tables, a.bakes)
-        out.append(r)
-        print(f"{r['engine']:<7}{r['workers']:>8}{r['tables']:>9}{r['bakes']:>7}"
-              f"{r['wall_s']:>9.2f}{r['bakes_per_s']:>9.2f}{r['tables_computed']:>7}"
-              f"{r['load_avg_1min']:>6.2f}", flush=True)
-    rate = {(r["engine"], r["workers"], r["tables"]): r["bakes_per_s"] for r in out}
+    rates: dict = {}
+    for _ in range(max(a.repeat, 1)):
+        for engine, w, tables in runs:
+            r = one_run(engine, w, tables, a.bakes)
+            out.append(r)
+            rates.setdefault((engine, w, tables), []).append(r["bakes_per_s"])
+            print(f"{r['engine']:<7}{r['workers']:>8}{r['tables']:>9}{r['bakes']:>7}"
+                  f"{r['wall_s']:>9.2f}{r['bakes_per_s']:>9.2f}{r['tables_computed']:>7}"
+                  f"{r['load_avg_1min']:>6.2f}", flush=True)
+
+    def median_ratio(k2, k1):
+        q = sorted(x / y for x, y in zip(rates[k2], rates[k1]))
+        return q[len(q) // 2]
     ok = True
     for engine in ("dask", "local"):
-        if (engine, 1, "shared") in rate:
-            s = rate[(engine, 2, "shared")] / rate[(engine, 1, "shared")]
+        if (engine, 1, "shared") in rates:
+            s = median_ratio((engine, 2, "shared"), (engine, 1, "shared"))
             good = s >= 1.7 or engine == "local"
             ok &= good
             print(f"{engine}: two workers / one = {s:.2f}x"
                   + ("" if engine == "local" else f" ({'ok' if good else 'BELOW'} >= 1.7x)"))
-    s = rate[("dask", 2, "scatter")] / rate[("dask", 2, "shared")]
+    s = median_ratio(("dask", 2, "scatter"), ("dask", 2, "shared"))
     print(f"dask, 2 workers: scatter / shared = {s:.2f}x")
     builds = all(r["tables_computed"] == r["atmospheres"] for r in out)
     ok &= builds
