@@ -10,10 +10,12 @@ to precompute; earth at turbidity 2 and 4, 100 suns each) through
 - 2 workers again with the tables sent through the scheduler ('scatter');
 - the local engine (process pool) with 1 and 2 workers.
 
-It prints bakes/s, the speed-up of two workers over one, and the number of
-table builds, and checks: speed-up >= 1.7 on the Dask engine, and table
-builds == distinct atmospheres (2) in every run. The figures are noisy
-while other work runs on the machine: the load average is printed.
+It prints bakes/s, the speed-up of two workers over one, the number of
+table builds, and the CPU time the workers used (``cpu/wall/w``: the share
+of a core each worker got; on an idle machine near 1), and checks: speed-up
+>= 1.7 on the Dask engine, and table builds == distinct atmospheres (2) in
+every run. The figures are noisy while other work runs on the machine:
+the load average is printed.
 
     python benchmarks/bench_batch.py [--bakes 200] [--repeat 3] [--json out.json]
     python benchmarks/bench_batch.py --calibrate      # core.batch.estimate.COSTS
@@ -78,9 +80,11 @@ def one_run(engine: str, workers: int, tables: str = "shared", bakes: int = 200)
             kw = {"scheduler": cluster.scheduler_address, "tables": tables}
         try:
             load0 = os.getloadavg()[0]
+            cpu0 = _cpu_s(cluster)
             t0 = time.perf_counter()
             rep = run_batch(plan, engine=engine, workers=workers, progress=False, **kw)
             wall = time.perf_counter() - t0
+            cpu = _cpu_s(cluster) - cpu0
         finally:
             if cluster is not None:
                 cluster.close()
@@ -88,7 +92,18 @@ def one_run(engine: str, workers: int, tables: str = "shared", bakes: int = 200)
         return {"engine": engine, "workers": workers, "tables": rep.tables_mode,
                 "bakes": len(plan), "wall_s": wall, "bakes_per_s": len(plan) / wall,
                 "tables_computed": rep.tables_computed, "atmospheres": atmospheres,
-                "load_avg_1min": load0}
+                "load_avg_1min": load0, "cpu_s": cpu, "cpu_share": cpu / (wall * workers)}
+
+
+def _cpu_s(cluster) -> float:
+    """CPU seconds used so far by the workers: the Dask workers' processes, or this
+    process and its finished children (the local engine's pool)."""
+    if cluster is not None:
+        import distributed
+        with distributed.Client(cluster) as c:
+            return float(sum(c.run(time.process_time).values()))
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
 
 
 def calibrate() -> None:
@@ -124,7 +139,7 @@ def main(argv=None) -> int:
         runs += [("local", 1, "shared"), ("local", 2, "shared")]
     out = []
     print(f"{'engine':<7}{'workers':>8}{'tables':>9}{'bakes':>7}{'wall s':>9}{'bakes/s':>9}"
-          f"{'built':>7}{'load':>6}")
+          f"{'built':>7}{'load':>6}{'cpu s':>8}{'cpu/wall/w':>11}")
     rates: dict = {}
     for _ in range(max(a.repeat, 1)):
         for engine, w, tables in runs:
@@ -133,7 +148,8 @@ def main(argv=None) -> int:
             rates.setdefault((engine, w, tables), []).append(r["bakes_per_s"])
             print(f"{r['engine']:<7}{r['workers']:>8}{r['tables']:>9}{r['bakes']:>7}"
                   f"{r['wall_s']:>9.2f}{r['bakes_per_s']:>9.2f}{r['tables_computed']:>7}"
-                  f"{r['load_avg_1min']:>6.2f}", flush=True)
+                  f"{r['load_avg_1min']:>6.2f}{r['cpu_s']:>8.1f}{r['cpu_share']:>11.2f}",
+                  flush=True)
 
     def median_ratio(k2, k1):
         q = sorted(x / y for x, y in zip(rates[k2], rates[k1]))
