@@ -16,14 +16,16 @@ restarts without a finished bake in between give up on the rest).
 imported only here. ``scheduler`` 'local' starts a LocalCluster of
 ``workers`` single-threaded worker processes; otherwise it is a scheduler
 address (``tcp://host:8786``) whose workers are already running. Tasks are
-submitted with ``retries``; a worker that dies has its tasks (and any data
-it held) recomputed on the others by the scheduler. Tables reach the bakes
-in one of two ways (``tables``): 'shared' -- the precompute writes them to
-the cache folder, which every worker must see at the same path (one
-machine, or a shared file system), and the bakes load them from there;
-'scatter' -- the precompute's result carries the table files, which the
-scheduler sends to each worker that runs a bake of the group, into that
-worker's own cache folder. 'auto' asks every worker whether it sees a probe
+submitted with ``retries``; a worker that dies has its tasks recomputed on
+the others by the scheduler. A group's bakes are submitted once its
+precompute has finished, and depend on nothing the scheduler would keep
+them near. Tables reach the bakes in one of two ways (``tables``):
+'shared' -- the precompute writes them to the cache folder, which every
+worker must see at the same path (one machine, or a shared file system),
+and the bakes load them from there; 'scatter' -- the precompute's result
+carries the table files, which are broadcast to every worker
+(``Client.scatter``) and written into each worker's own cache folder by
+its first bake of the group. 'auto' asks every worker whether it sees a probe
 file in the cache folder: 'shared' if all do, else 'scatter'.
 """
 from __future__ import annotations
@@ -214,39 +216,48 @@ def run_dask(work, scheduler: str | None, workers: int, tables: str, retries: in
         n = len(client.scheduler_info(n_workers=-1).get("workers", {}))
         log(f"dask: {client.scheduler.address}, {n} worker(s); tables: {mode}")
         token = secrets.token_hex(4)
-        pre_futs, futs, bake_futs = {}, {}, []
-        for g, units in work:
-            if not g.precompute:
-                continue
-            req = _with_cache_dir(g.request, here) if mode == "shared" else g.request
-            pre_futs[g.key] = client.submit(precompute, _spec(g, mode, req), pure=False,
-                                            key=f"skybake-tables-{g.key}-{token}",
-                                            retries=retries)
-        for g, units in work:
+        futs: dict = {}             # key -> ("tables", (group, units)) | ("bake", unit)
+        pending = distributed.as_completed()
+
+        def submit_bakes(g, units, tables):
             for u in units:
                 if mode == "shared" and g.precompute:
                     u = dataclasses.replace(u, request=_with_cache_dir(u.request, here))
-                f = client.submit(bake_unit, u, pre_futs.get(g.key), pure=False,
+                f = client.submit(bake_unit, u, tables, pure=False,
                                   key=f"skybake-bake-{u.index}-{token}", retries=retries)
-                futs[f.key] = u
-                bake_futs.append(f)
-        pre_keys = {f.key for f in pre_futs.values()}
-        pending = distributed.as_completed(list(pre_futs.values()) + bake_futs)
-        del bake_futs
+                futs[f.key] = ("bake", u)
+                pending.add(f)
+
+        for g, units in work:
+            if g.precompute:
+                req = _with_cache_dir(g.request, here) if mode == "shared" else g.request
+                f = client.submit(precompute, _spec(g, mode, req), pure=False,
+                                  key=f"skybake-tables-{g.key}-{token}", retries=retries)
+                futs[f.key] = ("tables", (g, units))
+                pending.add(f)
+            else:
+                submit_bakes(g, units, None)
         for f in pending:
-            if f.key in pre_keys:
+            kind, obj = futs.pop(f.key)
+            if kind == "tables":
                 try:
-                    on_precompute(f.result())
-                except Exception as e:  # noqa: BLE001
-                    on_precompute({"error": f"{type(e).__name__}: {e}"})
+                    r = f.result()
+                except Exception as e:  # noqa: BLE001 - the bakes build the tables themselves
+                    r = {"error": f"{type(e).__name__}: {e}", "mode": mode}
+                f.release()
+                on_precompute(r)
+                # shared: the bakes get the small summary and read the cache folder; scatter:
+                # the table files go to every worker, so no worker is favoured for holding them
+                tables = client.scatter([r], broadcast=True, hash=False)[0] \
+                    if r.get("files") else r
+                submit_bakes(*obj, tables)
                 continue
-            u = futs.pop(f.key)
             try:
                 r = f.result()
             except Exception as e:  # noqa: BLE001 - reported per bake, batch goes on
-                r = failure(u, e)
+                r = failure(obj, e)
             f.release()
-            on_result(u, r)
+            on_result(obj, r)
         return mode
     finally:
         client.close()

@@ -85,8 +85,9 @@ def bake_unit(unit, tables: dict | None = None) -> dict:
 
     ``tables``: what :func:`precompute` returned for the unit's group (None:
     no precompute); in 'scatter' mode the bake uses this worker's own cache
-    folder, and the table files handed over are installed there first. On success the result has the manifest ``row`` and
-    the Sun lamp (``sun``); on bad input ``ok`` False and ``error``.
+    folder, and the table files handed over are installed there first. On
+    success the result has the manifest ``row`` and the Sun lamp (``sun``);
+    on bad input ``ok`` False and ``error``.
     """
     from ..bake import bake
     from .manifest import manifest_row
