@@ -81,9 +81,11 @@ def one_run(engine: str, workers: int, tables: str = "shared", bakes: int = 200)
             import logging
 
             import distributed
-            cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1,
-                                               processes=True, dashboard_address=None,
-                                               silence_logs=logging.ERROR)
+            import dask
+            with dask.config.set({"distributed.worker.profile.enabled": False}):
+                cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1,
+                                                   processes=True, dashboard_address=None,
+                                                   silence_logs=logging.ERROR)
             kw = {"scheduler": cluster.scheduler_address, "tables": tables}
         try:
             load0 = os.getloadavg()[0]
@@ -124,7 +126,9 @@ class _Processes:
         for _ in range(n):
             self.procs.append(subprocess.Popen(
                 [exe, "worker", self.scheduler_address, "--nthreads", "1", "--no-dashboard",
-                 "--memory-limit", "0"], start_new_session=True, cwd=directory, **quiet))
+                 "--memory-limit", "0"], start_new_session=True, cwd=directory,
+                env={**os.environ, "DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED": "False"},
+                **quiet))
         with distributed.Client(self.scheduler_address) as c:
             c.wait_for_workers(n, timeout=120)
 

@@ -192,9 +192,13 @@ def run_dask(work, scheduler: str | None, workers: int, tables: str, retries: in
     cluster = None
     if scheduler in (None, "", "local"):
         import logging
-        cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1,
-                                           processes=True, dashboard_address=None,
-                                           silence_logs=logging.ERROR)
+
+        import dask
+        # the workers' statistical profiler costs a bake about a tenth of its time
+        with dask.config.set({"distributed.worker.profile.enabled": False}):
+            cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1,
+                                               processes=True, dashboard_address=None,
+                                               silence_logs=logging.ERROR)
         client = distributed.Client(cluster)
     else:
         try:
