@@ -170,6 +170,8 @@ def main(argv=None) -> int:
     ap.add_argument("--calibrate", action="store_true",
                     help="measure the per-model costs of core.batch.estimate instead")
     ap.add_argument("--skip-local", action="store_true", help="Dask engine runs only")
+    ap.add_argument("--engines", default="dask,dask-procs,local", metavar="LIST",
+                    help="which of dask, dask-procs, local to run (default all)")
     ap.add_argument("--repeat", type=int, default=1, metavar="N",
                     help="run the whole sequence N times (alternating 1 and 2 workers) and "
                          "judge the median speed-up: steadier on a busy machine")
@@ -181,6 +183,7 @@ def main(argv=None) -> int:
             ("dask-procs", 1, "shared"), ("dask-procs", 2, "shared")]
     if not a.skip_local:
         runs += [("local", 1, "shared"), ("local", 2, "shared")]
+    runs = [r for r in runs if r[0] in a.engines.split(",")]
     out = []
     print(f"{'engine':<11}{'workers':>8}{'tables':>9}{'bakes':>7}{'wall s':>9}{'bakes/s':>9}"
           f"{'built':>7}{'load':>6}{'cpu s':>8}{'cpu/wall/w':>11}")
@@ -208,8 +211,9 @@ def main(argv=None) -> int:
     ok &= best >= 1.7
     print(f"Dask engine, best of LocalCluster and worker processes: {best:.2f}x "
           f"({'ok' if best >= 1.7 else 'BELOW'} >= 1.7x)")
-    s = median_ratio(("dask", 2, "scatter"), ("dask", 2, "shared"))
-    print(f"dask, 2 workers: scatter / shared = {s:.2f}x")
+    if ("dask", 2, "scatter") in rates:
+        s = median_ratio(("dask", 2, "scatter"), ("dask", 2, "shared"))
+        print(f"dask, 2 workers: scatter / shared = {s:.2f}x")
     builds = all(r["tables_computed"] == r["atmospheres"] for r in out)
     ok &= builds
     print(f"table builds == distinct atmospheres ({out[0]['atmospheres']}) in every run: "
