@@ -258,7 +258,6 @@ def cmd_bake(a) -> int:
 
 def cmd_batch(a) -> int:
     """Run a batch plan (:mod:`core.batch`) on the local or the Dask engine."""
-    from .batch import load_batch
     from .batch.results import entry_results, print_entry_results
     plan = load_batch(a.plan)
     if a.workers < 1:

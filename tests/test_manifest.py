@@ -127,7 +127,8 @@ BLENDER_SHIPS = {"numpy", "bpy", "bpy_extras", "bmesh", "mathutils", "bl_ui", "b
 #: The imports outside Blender: the command line's EXR writer (core.exr_backends
 #: falls back to OpenImageIO when it is missing) and the Dask engine of
 #: `skybake batch` (the optional extra skybake[cluster], imported only when it runs).
-OUTSIDE_BLENDER = {"core/exr_backends.py": {"OpenEXR"}, "core/batch/engines.py": {"distributed"}}
+OUTSIDE_BLENDER = {"core/exr_backends.py": {"OpenEXR"},
+                   "core/batch/engines.py": {"dask", "distributed"}}
 
 
 def _imports(path):
