@@ -43,10 +43,8 @@ for Earth); a sun placed by date on an Earth-sized planet scales sky and
 lamp alike by (1 AU / d)^2, +-3.4 % over the year
 (:func:`core.plan.solar_irradiance_factor`).
 
-Night (:mod:`core.night`). After the sun's sky, the moonlit sky, the dark
-sky, the stars and the Moon lamp (or its disc) are added on the same scale
-where the plan includes them (``plan.night``); the Moon lamp is
-``BakeResult.moon``.
+Night (:mod:`core.night`): the moonlit sky, the dark sky, the stars and the Moon
+lamp or disc are added on the sun's scale where ``plan.night`` includes them.
 """
 from __future__ import annotations
 
@@ -84,9 +82,9 @@ if TYPE_CHECKING:
     from .plan import Plan
 
 __all__ = ["BakeRequest", "BakeResult", "SunLamp", "RequestError", "bake", "bake_timelapse",
-           "build_model", "clear_model_cache", "DEFAULT_MODEL", "DEFAULT_WHEN",
-           "DEFAULT_LATITUDE_DEG", "DEFAULT_LONGITUDE_DEG", "SUN_ANGLE_DEG", "LIMB_DARKENING_U",
-           "RADIOMETRIC_SCALE"]
+           "timelapse_requests", "build_model", "clear_model_cache", "DEFAULT_MODEL",
+           "DEFAULT_WHEN", "DEFAULT_LATITUDE_DEG", "DEFAULT_LONGITUDE_DEG", "SUN_ANGLE_DEG",
+           "LIMB_DARKENING_U", "RADIOMETRIC_SCALE"]
 
 #: The EXR header's statement of the texture's radiometric scale.
 RADIOMETRIC_SCALE = (
@@ -519,21 +517,10 @@ def bake(request: BakeRequest, progress: Callable[[float, str], None] | None = N
     return res
 
 
-def bake_timelapse(request: BakeRequest, times: Iterable[_dt.datetime],
-                   output_pattern: str = "frame_{:04d}.exr",
-                   progress: Callable[[float, str], None] | None = None) -> list[BakeResult]:
-    """Bake one frame per instant in ``times`` (aware datetimes) with one model.
-
-    The model (and its precomputed tables), the direction grid and the
-    ground mask are built once; each frame only moves the sun. Frame ``i``
-    is written to ``output_pattern.format(i)``; a pattern without a
-    directory goes into ``request.output_exr``'s directory (or the current
-    one). If ``request.output_png`` is set, a PNG goes beside each EXR with
-    the same stem. Every frame's plan is checked (sun within the model's
-    range, paths writable) before the first is computed. Results keep no
-    image once written (``image`` None) to bound memory.
-    """
-    from .plan import plan as make_plan
+def timelapse_requests(request: BakeRequest, times: Iterable[_dt.datetime],
+                       output_pattern: str = "frame_{:04d}.exr") -> list[BakeRequest]:
+    """The frames :func:`bake_timelapse` bakes: one request per instant, named
+    and placed as it describes (RequestError for a bad pattern or instant)."""
     if request.sun_elevation_deg is not None:
         raise RequestError("bake_timelapse moves the sun by time: give a request without "
                            "sun_elevation_deg/sun_azimuth_deg")
@@ -560,6 +547,25 @@ def bake_timelapse(request: BakeRequest, times: Iterable[_dt.datetime],
         except RequestError as e:
             raise RequestError(f"times[{i}]: {e}") from None
         frames.append(r)
+    return frames
+
+
+def bake_timelapse(request: BakeRequest, times: Iterable[_dt.datetime],
+                   output_pattern: str = "frame_{:04d}.exr",
+                   progress: Callable[[float, str], None] | None = None) -> list[BakeResult]:
+    """Bake one frame per instant in ``times`` (aware datetimes) with one model.
+
+    The model (and its precomputed tables), the direction grid and the
+    ground mask are built once; each frame only moves the sun. Frame ``i``
+    is written to ``output_pattern.format(i)``; a pattern without a
+    directory goes into ``request.output_exr``'s directory (or the current
+    one). If ``request.output_png`` is set, a PNG goes beside each EXR with
+    the same stem. Every frame's plan is checked (sun within the model's
+    range, paths writable) before the first is computed. Results keep no
+    image once written (``image`` None) to bound memory.
+    """
+    from .plan import plan as make_plan
+    frames = timelapse_requests(request, times, output_pattern)
     plans = []
     for i, r in enumerate(frames):
         try:

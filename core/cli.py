@@ -1,7 +1,7 @@
 """Headless command line: ``skybake`` (console script) and ``python -m skybake``.
 
-Subcommands: ``bake`` (one texture), ``batch`` (a TOML plan of many bakes,
-optionally in worker processes), ``sun``, ``moon`` (positions), ``presets``
+Subcommands: ``bake`` (one texture), ``batch`` (a TOML plan of many bakes and sweeps,
+in worker processes or on a Dask cluster), ``sun``, ``moon`` (positions), ``presets``
 (list / show), ``models`` (list with capabilities), ``lut`` (export Bruneton
 tables through ``core.lut``), ``cache`` (the table cache; with the
 ``--cache-max`` of bake, batch and lut in ``core.cli_cache``), and, where
@@ -27,8 +27,8 @@ import sys
 from collections.abc import Iterable, Sequence
 from typing import TYPE_CHECKING, Any
 
-from . import cli_cache
-from .batch import load_batch, run_job
+from . import cli_batch, cli_cache
+from .batch import load_batch
 from .progress import Progress
 from .request import UsageError, parse_time
 
@@ -264,58 +264,6 @@ def cmd_bake(a: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def cmd_batch(a: argparse.Namespace) -> int:
-    jobs = load_batch(a.plan)
-    if a.dry_run:
-        from .plan import plan
-        out = []
-        for i, (req, times, _pattern) in enumerate(jobs):
-            try:
-                p = plan(req)
-            except ValueError as e:
-                raise UsageError(f"bake[{i}]: {e}") from None
-            out.append({"entry": i, "frames": len(times) if times else 1, "plan": p.to_dict()})
-            if not a.json:
-                print(f"--- bake[{i}]" + (f" ({len(times)} frames)" if times else ""))
-                print(p)
-        if a.json:
-            _print_json(out)
-        return EXIT_OK
-    if a.workers < 1:
-        raise UsageError(f"--workers {a.workers}: must be >= 1")
-    prog = Progress(enabled=not a.quiet)
-    results: list[dict[str, Any]] = [{}] * len(jobs)
-    try:
-        if a.workers == 1 or len(jobs) == 1:
-            for i, job in enumerate(jobs):
-                prog(i / len(jobs), f"bake {i + 1}/{len(jobs)}")
-                results[i] = run_job(job)
-        else:
-            from concurrent.futures import ProcessPoolExecutor, as_completed
-            with ProcessPoolExecutor(max_workers=min(a.workers, len(jobs))) as ex:
-                futs = {ex.submit(run_job, job): i for i, job in enumerate(jobs)}
-                done = 0
-                for f in as_completed(futs):
-                    results[futs[f]] = f.result()
-                    done += 1
-                    prog(done / len(jobs), f"bake {done}/{len(jobs)}")
-        prog(1.0, "done")
-    finally:
-        prog.close()
-    failed = [i for i, r in enumerate(results) if not r["ok"]]
-    if a.json:
-        _print_json([{"entry": i, **r} for i, r in enumerate(results)])
-    else:
-        for i, r in enumerate(results):
-            if r["ok"]:
-                print(f"bake[{i}]: ok ({r['seconds']:.1f} s): {', '.join(r['outputs'])}")
-            else:
-                print(f"bake[{i}]: FAILED: {r['error']}", file=sys.stderr)
-    if failed:
-        return EXIT_USAGE if all(results[i].get("usage") for i in failed) else EXIT_FAILED
-    return EXIT_OK
-
-
 # ---------------------------------------------------------------------------
 # sun, presets, models, lut
 # ---------------------------------------------------------------------------
@@ -486,17 +434,7 @@ def build_parser() -> argparse.ArgumentParser:
     cli_cache.add_cache_max_argument(add_bake_arguments(b)["cache and output"])
     b.set_defaults(func=cmd_bake)
 
-    bt = sub.add_parser("batch", help="run a TOML plan of many bakes",
-                        description="Run every [[bake]] of a TOML plan (format: see "
-                                    "'python -m skybake' docstring / README).")
-    bt.add_argument("plan", metavar="PLAN.toml")
-    bt.add_argument("--workers", type=int, default=1, metavar="N",
-                    help="worker processes (default 1)")
-    bt.add_argument("--dry-run", action="store_true", help="validate and print the plans")
-    bt.add_argument("--json", action="store_true", help="JSON summary")
-    bt.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
-    cli_cache.add_cache_max_argument(bt)
-    bt.set_defaults(func=cmd_batch)
+    cli_batch.register(sub)
 
     for name, func, what in (("sun", cmd_sun, "solar position (NREL SPA)"),
                              ("moon", cmd_moon, "lunar position and phase (Meeus)")):

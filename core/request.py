@@ -270,7 +270,7 @@ class UsageError(ValueError):
 # ---------------------------------------------------------------------------
 
 
-def parse_time(text: str, name: str = "--time") -> _dt.datetime:
+def parse_time(text: str | _dt.datetime, name: str = "--time") -> _dt.datetime:
     """ISO 8601 instant with a UTC offset ('Z' allowed) -> aware datetime."""
     if isinstance(text, _dt.datetime):
         t = text

@@ -1,0 +1,230 @@
+"""Batch throughput: 200 bakes at 512 x 256 over two atmospheres, one worker against two.
+
+Runs the plan of :func:`plan_text` (Bruneton 08 with small tables, about 2 s
+to precompute; earth at turbidity 2 and 4, 100 suns each) through
+``skybake.core.batch.run.run_batch`` on fresh output and cache folders
+(the plan's and SKYBAKE_CACHE_DIR) each time:
+
+- the Dask engine on a LocalCluster of 1 and of 2 single-threaded workers
+  (started before the clock runs), tables through the shared cache folder;
+- 2 workers again with the tables sent through the scheduler ('scatter');
+- the Dask engine on ``dask scheduler`` and 1 or 2 ``dask worker`` processes,
+  each worker in a session of its own: where the kernel shares the CPU
+  fairly between sessions (Linux autogroup) and other sessions are busy, a
+  LocalCluster's workers, all in this session, share one session's part;
+- the local engine (process pool) with 1 and 2 workers.
+
+It prints bakes/s, the speed-up of two workers over one, the number of
+table builds, and the CPU time the workers used (``cpu/wall/w``: the share
+of a core each worker got; on an idle machine near 1), and checks: speed-up
+>= 1.7 on the Dask engine, and table builds == distinct atmospheres (2) in
+every run. The figures are noisy while other work runs on the machine:
+the load average is printed.
+
+    python benchmarks/bench_batch.py [--bakes 200] [--repeat 3] [--json out.json]
+    python benchmarks/bench_batch.py --calibrate      # core.batch.estimate.COSTS
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+
+# one BLAS thread per worker process, as Dask's nanny sets for its workers
+for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
+
+SETTINGS = "{ n_r = 16, n_mu = 64, n_mu_s = 16, n_nu = 4, max_orders = 4 }"
+
+
+def plan_text(bakes: int = 200, width: int = 512) -> str:
+    per = bakes // 2
+    n_az = 10 if per % 10 == 0 else 1
+    els = [round(2.0 + 86.0 * i / max(per // n_az - 1, 1), 3) for i in range(per // n_az)]
+    azs = [36.0 * i for i in range(n_az)]
+    return f"""
+[defaults]
+model = "bruneton08"
+model_options = {{ multiple_settings = "same", settings = {SETTINGS} }}
+cache_dir = "cache"
+
+[[sweep]]
+output = "out/t{{turbidity}}/el{{sun_elevation}}_az{{sun_azimuth}}.exr"
+presets = ["earth"]
+turbidities = [2.0, 4.0]
+resolutions = [[{width}, {width // 2}]]
+sun_elevations = {json.dumps(els)}
+sun_azimuths = {json.dumps(azs)}
+"""
+
+
+def one_run(engine: str, workers: int, tables: str = "shared", bakes: int = 200) -> dict:
+    from skybake.core.batch import load_batch
+    from skybake.core.batch.run import run_batch
+    with tempfile.TemporaryDirectory(prefix="skybake-bench-batch-") as d:
+        path = os.path.join(d, "plan.toml")
+        with open(path, "w", encoding="utf-8") as f:
+            f.write(plan_text(bakes))
+        plan = load_batch(path)
+        atmospheres = len({u.atmosphere_hash for u in plan.units})
+        # every worker's own cache folder is fresh too ('scatter' writes there)
+        os.environ["SKYBAKE_CACHE_DIR"] = os.path.join(d, "worker-cache")
+        cluster = None
+        kw = {}
+        if engine == "dask-procs":
+            cluster = _Processes(workers, d)
+            kw = {"scheduler": cluster.scheduler_address, "tables": tables}
+        elif engine == "dask":
+            import logging
+
+            import dask
+            import distributed
+            with dask.config.set({"distributed.worker.profile.enabled": False}):
+                cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1,
+                                                   processes=True, dashboard_address=None,
+                                                   silence_logs=logging.ERROR)
+            kw = {"scheduler": cluster.scheduler_address, "tables": tables}
+        try:
+            load0 = os.getloadavg()[0]
+            cpu0 = _cpu_s(cluster)
+            t0 = time.perf_counter()
+            rep = run_batch(plan, engine=engine.split("-")[0], workers=workers, progress=False,
+                            **kw)
+            wall = time.perf_counter() - t0
+            cpu = _cpu_s(cluster) - cpu0
+        finally:
+            if cluster is not None:
+                cluster.close()
+        assert rep.count("done") == len(plan), rep.summary()
+        return {"engine": engine, "workers": workers, "tables": rep.tables_mode,
+                "bakes": len(plan), "wall_s": wall, "bakes_per_s": len(plan) / wall,
+                "tables_computed": rep.tables_computed, "atmospheres": atmospheres,
+                "load_avg_1min": load0, "cpu_s": cpu, "cpu_share": cpu / (wall * workers)}
+
+
+class _Processes:
+    """``dask scheduler`` and ``dask worker`` processes, each worker in a session
+    of its own (as workers started from their own shells or services run)."""
+
+    def __init__(self, n: int, directory: str):
+        import subprocess
+
+        import distributed
+        exe = os.path.join(os.path.dirname(sys.executable), "dask")
+        info = os.path.join(directory, "scheduler.json")
+        quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+        self.procs = [subprocess.Popen([exe, "scheduler", "--host", "127.0.0.1", "--port", "0",
+                                        "--no-dashboard", "--scheduler-file", info], **quiet)]
+        t0 = time.monotonic()
+        while not os.path.exists(info) and time.monotonic() - t0 < 60:
+            time.sleep(0.05)
+        time.sleep(0.2)
+        with open(info, encoding="utf-8") as f:
+            self.scheduler_address = json.load(f)["address"]
+        for _ in range(n):
+            self.procs.append(subprocess.Popen(
+                [exe, "worker", self.scheduler_address, "--nthreads", "1", "--no-dashboard",
+                 "--memory-limit", "0"], start_new_session=True, cwd=directory,
+                env={**os.environ, "DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED": "False"},
+                **quiet))
+        with distributed.Client(self.scheduler_address) as c:
+            c.wait_for_workers(n, timeout=120)
+
+    def close(self):
+        for p in reversed(self.procs):
+            p.terminate()
+            p.wait(30)
+
+
+def _cpu_s(cluster) -> float:
+    """CPU seconds used so far by the workers: the Dask workers' processes, or this
+    process and its finished children (the local engine's pool)."""
+    if cluster is not None:
+        import distributed
+        with distributed.Client(getattr(cluster, "scheduler_address", cluster)) as c:
+            return float(sum(c.run(time.process_time).values()))
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
+
+
+def calibrate() -> None:
+    from skybake.core import models
+    from skybake.core.batch.estimate import measure
+    from skybake.core.request import BakeRequest
+    for m in models.names():
+        if m == "reference":        # minutes of precompute: not measured
+            continue
+        r = measure(BakeRequest(model=m, turbidity=3.0, use_cache=False))
+        print(f'    "{m}": ({r["bake_s"]:.3f}, {r["per_mpix_s"]:.3g}, {r["precompute_s"]:.3g}),'
+              f'  # EXR {r["exr_bytes_per_pixel"]:.2f} B/px, PNG {r["png_bytes_per_pixel"]:.2f}',
+              flush=True)
+    print(f"load average {os.getloadavg()}")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--bakes", type=int, default=200)
+    ap.add_argument("--json", metavar="FILE")
+    ap.add_argument("--calibrate", action="store_true",
+                    help="measure the per-model costs of core.batch.estimate instead")
+    ap.add_argument("--skip-local", action="store_true", help="Dask engine runs only")
+    ap.add_argument("--engines", default="dask,dask-procs,local", metavar="LIST",
+                    help="which of dask, dask-procs, local to run (default all)")
+    ap.add_argument("--repeat", type=int, default=1, metavar="N",
+                    help="run the whole sequence N times (alternating 1 and 2 workers) and "
+                         "judge the median speed-up: steadier on a busy machine")
+    a = ap.parse_args(argv)
+    if a.calibrate:
+        calibrate()
+        return 0
+    runs = [("dask", 1, "shared"), ("dask", 2, "shared"), ("dask", 2, "scatter"),
+            ("dask-procs", 1, "shared"), ("dask-procs", 2, "shared")]
+    if not a.skip_local:
+        runs += [("local", 1, "shared"), ("local", 2, "shared")]
+    runs = [r for r in runs if r[0] in a.engines.split(",")]
+    out = []
+    print(f"{'engine':<11}{'workers':>8}{'tables':>9}{'bakes':>7}{'wall s':>9}{'bakes/s':>9}"
+          f"{'built':>7}{'load':>6}{'cpu s':>8}{'cpu/wall/w':>11}")
+    rates: dict = {}
+    for _ in range(max(a.repeat, 1)):
+        for engine, w, tables in runs:
+            r = one_run(engine, w, tables, a.bakes)
+            out.append(r)
+            rates.setdefault((engine, w, tables), []).append(r["bakes_per_s"])
+            print(f"{r['engine']:<11}{r['workers']:>8}{r['tables']:>9}{r['bakes']:>7}"
+                  f"{r['wall_s']:>9.2f}{r['bakes_per_s']:>9.2f}{r['tables_computed']:>7}"
+                  f"{r['load_avg_1min']:>6.2f}{r['cpu_s']:>8.1f}{r['cpu_share']:>11.2f}",
+                  flush=True)
+
+    def median_ratio(k2, k1):
+        q = sorted(x / y for x, y in zip(rates[k2], rates[k1], strict=True))
+        return q[len(q) // 2]
+    ok = True
+    best = 0.0
+    for engine in ("dask", "dask-procs", "local"):
+        if (engine, 1, "shared") in rates:
+            s = median_ratio((engine, 2, "shared"), (engine, 1, "shared"))
+            best = max(best, s) if engine != "local" else best
+            print(f"{engine}: two workers / one = {s:.2f}x")
+    ok &= best >= 1.7
+    print(f"Dask engine, best of LocalCluster and worker processes: {best:.2f}x "
+          f"({'ok' if best >= 1.7 else 'BELOW'} >= 1.7x)")
+    if ("dask", 2, "scatter") in rates:
+        s = median_ratio(("dask", 2, "scatter"), ("dask", 2, "shared"))
+        print(f"dask, 2 workers: scatter / shared = {s:.2f}x")
+    builds = all(r["tables_computed"] == r["atmospheres"] for r in out)
+    ok &= builds
+    print(f"table builds == distinct atmospheres ({out[0]['atmospheres']}) in every run: "
+          f"{'yes' if builds else 'NO'}")
+    print(f"load average now {os.getloadavg()}")
+    if a.json:
+        with open(a.json, "w", encoding="utf-8") as f:
+            json.dump(out, f, indent=2)
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
