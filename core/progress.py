@@ -72,7 +72,7 @@ class CountProgress:
     """
 
     def __init__(self, total: int, enabled: bool = True, stream: TextIO | None = None,
-                 width: int = 30, noun: str = "bakes", log_every_s: float = 10.0):
+                 width: int = 30, noun: str = "bakes", log_every_s: float = 10.0) -> None:
         self.total = int(total)
         self.enabled = enabled
         self.stream = stream or sys.stderr

@@ -27,7 +27,7 @@ def _atmospheres(units) -> list:
     return list(out.values())
 
 
-def dry_run(plan, workers: int = 1, calibrate: bool = False, manifest: str | None = None,
+def dry_run(plan: Any, workers: int = 1, calibrate: bool = False, manifest: str | None = None,
             plans: bool = True, force: bool = False) -> dict:
     """Counts, distinct atmospheres, table groups and the estimate of ``plan``
     (the bakes an earlier run finished are left out of the estimate unless

@@ -34,6 +34,7 @@ import dataclasses
 import os
 import secrets
 from collections.abc import Callable
+from typing import Any
 
 from ..request import UsageError
 from .task import bake_unit, failure, precompute
@@ -48,7 +49,7 @@ def _spec(group, mode: str, request=None) -> dict:
     return {"request": request or group.request, "mode": mode, "group": group.key}
 
 
-def run_local(work, workers: int, on_result: Callable, on_precompute: Callable) -> None:
+def run_local(work: Any, workers: int, on_result: Callable, on_precompute: Callable) -> None:
     """Run ``work`` in this process (``workers`` 1) or in a process pool."""
     if workers <= 1:
         for g, units in work:
@@ -181,7 +182,7 @@ def _with_cache_dir(req, directory):
     return req if req.cache_dir else dataclasses.replace(req, cache_dir=directory)
 
 
-def run_dask(work, scheduler: str | None, workers: int, tables: str, retries: int,
+def run_dask(work: Any, scheduler: str | None, workers: int, tables: str, retries: int,
              on_result: Callable, on_precompute: Callable,
              log: Callable[[str], None] = lambda s: None, wait_s: float = 120.0) -> str:
     """Run ``work`` on a Dask cluster; returns the table mode used ('shared'/'scatter')."""

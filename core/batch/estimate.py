@@ -21,6 +21,7 @@ import dataclasses
 import os
 import tempfile
 import time
+from typing import Any
 
 __all__ = ["COSTS", "EXR_BYTES_PER_PIXEL", "PNG_BYTES_PER_PIXEL", "measure", "estimate"]
 
@@ -46,7 +47,7 @@ PNG_BYTES_PER_PIXEL = 0.23
 _REFERENCE_WAVELENGTHS = 12
 
 
-def measure(request, sizes=((128, 64), (512, 256))) -> dict:
+def measure(request: Any, sizes: Any = ((128, 64), (512, 256))) -> dict:
     """Time two bakes of ``request`` (its model, atmosphere and options) at
     ``sizes`` in this process, writing EXR and PNG to a temporary folder.
 
@@ -87,7 +88,7 @@ def _wl_count(req) -> int:
     return int(w) if isinstance(w, int) else len(w)
 
 
-def estimate(groups, workers: int, calibrated: dict | None = None) -> dict:
+def estimate(groups: Any, workers: int, calibrated: dict | None = None) -> dict:
     """Estimated CPU time, wall time on ``workers`` and disk for ``groups``
     (:func:`core.batch.groups.group_units`, the bakes still to do).
 

@@ -38,13 +38,13 @@ def _config(req) -> tuple:
             req.use_cache, req.cache_dir)
 
 
-def representative(req):
+def representative(req: Any) -> Any:
     """``req`` with the sun at 45 deg and no outputs: what the tables of its group need."""
     return dataclasses.replace(req, when=None, sun_elevation_deg=45.0, sun_azimuth_deg=180.0,
                                output_exr=None, output_png=None)
 
 
-def group_units(units) -> list:
+def group_units(units: Any) -> list:
     """Groups in the order of their first bake; each group's units in plan order."""
     from .. import models
     from ..plan import plan

@@ -16,6 +16,7 @@ import io
 import json
 import os
 import time
+from typing import Any
 
 from ..fileio import atomic_write_text
 
@@ -35,7 +36,7 @@ COLUMNS = (
 )
 
 
-def manifest_row(unit, result, tables: str, worker: str) -> dict:
+def manifest_row(unit: Any, result: Any, tables: str, worker: str) -> dict:
     """The manifest row of ``unit`` (:class:`core.batch.planfile.Unit`) from its
     :class:`core.bake.BakeResult`; paths absolute (made relative on writing)."""
     r, p, s, t = unit.request, result.plan, result.sun, result.timings
@@ -68,7 +69,7 @@ def manifest_row(unit, result, tables: str, worker: str) -> dict:
 class Manifest:
     """Rows of one plan's bakes, kept in ``<stem>.csv`` and ``<stem>.jsonl``."""
 
-    def __init__(self, stem: str, interval_s: float = 1.0):
+    def __init__(self, stem: str, interval_s: float = 1.0) -> None:
         self.stem = os.path.abspath(stem)
         self.dir = os.path.dirname(self.stem)
         self.csv_path, self.jsonl_path = self.stem + ".csv", self.stem + ".jsonl"
@@ -105,7 +106,7 @@ class Manifest:
         return row
 
     @staticmethod
-    def still_valid(row: dict, unit) -> bool:
+    def still_valid(row: dict, unit: Any) -> bool:
         """Whether ``row`` (of an earlier run) stands for ``unit``'s bake: same
         parameter hash, and its files are still there (the EXR with its size)."""
         r = unit.request

@@ -69,7 +69,7 @@ def _abs(base_dir: str, v):
     return v if os.path.isabs(v) else os.path.join(base_dir, v)
 
 
-def entry_request(entry: dict, where: str, base_dir: str):
+def entry_request(entry: dict, where: str, base_dir: str) -> Any:
     """One plan entry -> (BakeRequest, times or None, output_pattern or None)."""
     fields = {f.name for f in dataclasses.fields(BakeRequest)} - {"make_dirs"}
     kw, times, pattern = {}, None, None

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import sys
+from typing import Any
 
 __all__ = ["entry_results", "print_entry_results", "sun_from_row"]
 
@@ -16,7 +17,7 @@ def sun_from_row(row: dict) -> dict:
             "physical_irradiance_w_m2": row["sun_irradiance_w_m2"]}
 
 
-def entry_results(plan, report) -> list:
+def entry_results(plan: Any, report: Any) -> list:
     """One dict per plan entry: ``entry``, ``name``, ``ok``, ``outputs``, ``sun``
     (a dict for a single [[bake]], else a list), ``seconds``, the counts
     ``done``/``skipped``/``failed`` and, if any failed, ``error`` (the first)
@@ -53,7 +54,8 @@ def entry_results(plan, report) -> list:
     return out
 
 
-def print_entry_results(plan, report, rows, out=None, err=None) -> None:
+def print_entry_results(plan: Any, report: Any, rows: list, out: Any = None,
+                        err: Any = None) -> None:
     """A line per entry on ``out`` (stdout), a line per failed bake on ``err`` (stderr)."""
     out, err = out or sys.stdout, err or sys.stderr
     for d in rows:

@@ -17,6 +17,7 @@ import os
 import sys
 import time
 from collections.abc import Callable
+from typing import Any
 
 from ..fileio import atomic_write_text, check_destination
 from ..progress import CountProgress, format_duration
@@ -34,7 +35,7 @@ def default_manifest_stem(plan_path: str) -> str:
     return os.path.splitext(os.path.abspath(plan_path))[0] + ".manifest"
 
 
-def pending(plan, man: Manifest, force: bool = False):
+def pending(plan: Any, man: Manifest, force: bool = False) -> Any:
     """``(done, todo)``: manifest rows (by unit index) of the bakes an earlier
     run finished and that still stand, and the units left to bake."""
     prev = {} if force else man.previous()
@@ -101,9 +102,9 @@ def _timings(report: BatchReport, groups) -> dict:
             "precomputes": report.precomputes}
 
 
-def run_batch(plan, engine: str = "local", workers: int = 1, scheduler: str | None = None,
+def run_batch(plan: Any, engine: str = "local", workers: int = 1, scheduler: str | None = None,
               tables: str = "auto", retries: int = 2, manifest: str | None = None,
-              force: bool = False, progress: bool = True, stream=None,
+              force: bool = False, progress: bool = True, stream: Any = None,
               log: Callable[[str], None] | None = None,
               manifest_interval_s: float = 1.0) -> BatchReport:
     """Bake every unit of ``plan`` (:class:`core.batch.planfile.BatchPlan`) not yet done.

@@ -12,6 +12,7 @@ import itertools
 import os
 import re
 import string
+from typing import Any
 
 from ..request import UsageError, parse_time
 
@@ -206,7 +207,7 @@ def _fmt(pattern, fields, where, entry_label):
         raise UsageError(f"{where} = {pattern!r} cannot format {entry_label}: {e}") from None
 
 
-def expand_sweep(sweep: dict, defaults: dict, where: str, base_dir: str):
+def expand_sweep(sweep: dict, defaults: dict, where: str, base_dir: str) -> Any:
     """Yield (BakeRequest, place name or None, local time ISO or None) per bake, in order."""
     from .planfile import entry_request
     s = dict(sweep)

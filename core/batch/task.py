@@ -14,6 +14,7 @@ import socket
 import threading
 import time
 import traceback
+from typing import Any
 
 __all__ = ["precompute", "bake_unit", "worker_name", "install_tables"]
 
@@ -84,7 +85,7 @@ def _tables_hit(res) -> str:
     return res.plan.cache.get("hit") or "none"
 
 
-def bake_unit(unit, tables: dict | None = None) -> dict:
+def bake_unit(unit: Any, tables: dict | None = None) -> dict:
     """Bake one :class:`core.batch.planfile.Unit`; returns ``{"index", "ok", ...}``.
 
     ``tables``: what :func:`precompute` returned for the unit's group (None:
@@ -110,7 +111,7 @@ def bake_unit(unit, tables: dict | None = None) -> dict:
     return {"index": unit.index, "ok": True, "row": row, "sun": res.sun.to_dict()}
 
 
-def failure(unit, exc: BaseException) -> dict:
+def failure(unit: Any, exc: BaseException) -> dict:
     """The failed result of a unit whose task raised ``exc`` (after any retries)."""
     tb = "".join(traceback.format_exception_only(type(exc), exc)).strip()
     return {"index": unit.index, "ok": False, "usage": False, "error": tb}
