@@ -286,7 +286,8 @@ def test_batch_plans_take_the_night_fields(tmp_path):
     plan = tmp_path / "plan.toml"
     plan.write_text('[[bake]]\noutput = "a.exr"\ntime = 2026-01-02T20:00:00Z\n'
                     'night = "off"\nstars = "on"\nmoon_disc = true\n', encoding="utf-8")
-    (req, _, _), = cli.load_batch(str(plan))
+    unit, = cli.load_batch(str(plan)).units
+    req = unit.request
     assert (req.night, req.stars, req.moon, req.moon_disc) == ("off", "on", "auto", True)
     plan.write_text('[[bake]]\noutput = "a.exr"\nmoon = "full"\n', encoding="utf-8")
     with pytest.raises(ValueError, match="moon = 'full'; allowed: auto, on, off"):
