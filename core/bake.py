@@ -7,7 +7,7 @@ Pipeline (docs/design.md, "Data flow")::
          grid (core.equirect.directions, row 0 = zenith, chunked, no Python
          loop per pixel) -> colour (spectrum -> XYZ -> linear RGB of the
          working space) -> EXR (+ metadata) and PNG preview; Sun lamp
-         parameters (core.sunlight)
+         parameters (core.sunlight); ground illuminance (core.exposure)
 
 Radiometric scale (one scale for sky and sun)
 ---------------------------------------------
@@ -343,7 +343,7 @@ def _preview_ev(rgb_sky, grid, space) -> float:
 # ---------------------------------------------------------------------------
 
 def _metadata(plan, request, lamp, scale, preview_ev, moon, stats) -> dict:
-    from . import __version__
+    from . import __version__, exposure
     m = {
         "skybake.version": __version__,
         "skybake.model": plan.model,
@@ -393,12 +393,13 @@ def _metadata(plan, request, lamp, scale, preview_ev, moon, stats) -> dict:
     if plan.night is not None:
         from . import night
         m.update(night.metadata(plan, moon, stats))
+    m.update(exposure.metadata(stats))
     return m
 
 
 def _bake_one(request, plan, model, grid, progress, keep_image=True, p0=0.1) -> BakeResult:
     """Everything after the model is built: sky, sun, outputs."""
-    from . import exr
+    from . import exposure, exr
     timings = {}
     t = time.perf_counter()
     sun_dir = np.asarray(plan.sun_direction, dtype=np.float64)
@@ -436,6 +437,8 @@ def _bake_one(request, plan, model, grid, progress, keep_image=True, p0=0.1) -> 
             rgb, alpha, e_rgb, sun_dir, grid.width, grid.height,
             float(atm.sun_angular_radius_rad), atm.bottom_radius_m + plan.altitude_m,
             atm.bottom_radius_m)
+    stats.update(exposure.meter_stats(rgb, grid.width, grid.height, plan.colorspace,
+                                      (("sun", lamp), ("moon", moon)), scale))
     if scale != 1.0:
         rgb *= np.float32(scale)
     if alpha is not None:
