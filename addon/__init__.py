@@ -1,7 +1,8 @@
 """Everything of Skybake that imports bpy.
 
 Modules: properties (settings), presets (Blender presets), operators,
-ui (panels), world (node wiring), sun_lamp, timelapse, compare,
+ui (panels), world (node wiring), sun_lamp (the Skybake Sun and Moon),
+meter (the exposure hint and its operator), timelapse, compare,
 compare_scene and compare_cli (the test scene and ``skybake compare``, which
 also run outside Blender through the bpy module; they import bpy and the
 core inside their functions, so ``--help`` and ``--dry-run`` never load bpy),
@@ -13,11 +14,11 @@ and undo handlers).
 
 ``unregister`` leaves nothing behind: no handler, no timer, no CLI command;
 and unless the user asked to keep them (add-on preferences), the Skybake
-node group, images and Sun lamp are removed from the open file and each
+node group, images and lamps are removed from the open file and each
 world's previous shader link is restored.
 """
 
-_MODULES = ("properties", "presets", "operators", "ui", "cli_command", "live_bake")
+_MODULES = ("properties", "presets", "operators", "meter", "ui", "cli_command", "live_bake")
 
 
 def _modules():

@@ -36,7 +36,8 @@ def _assign_parser():
                     "//skybake/<name>.exr next to the .blend file.")
     cli.add_bake_arguments(p)
     p.add_argument("--scene", metavar="NAME", help="scene to assign to (default: the active one)")
-    p.add_argument("--no-sun", action="store_true", help="do not create/update the Skybake Sun")
+    p.add_argument("--no-sun", action="store_true",
+                   help="do not create/update the Skybake Sun and Moon")
     p.add_argument("--save", action="store_true", help="save the .blend file afterwards")
     return p
 
@@ -71,7 +72,7 @@ def assign_main(argv: list[str]) -> int:
         # Baked from these arguments, not the panel's settings: recorded
         # without a settings key, so renders show it as it is.
         sky.assign_result(scene, res, req.colorspace, baked=None, source=sky.SOURCE_COMMAND_LINE,
-                          sync_sun=not a.no_sun)
+                          sync_sun=not a.no_sun, sync_moon=not a.no_sun)
         print(f"skybake: assigned {res.exr_path} to scene {scene.name!r}")
         if a.save:
             if not bpy.data.filepath:

@@ -107,24 +107,15 @@ def incident_ev(image: np.ndarray, sun_irradiance_w_m2: float, sun_elevation_deg
     colour of luminance 1) on the same scale. The horizontal illuminance is
     E = E_sun sin(elevation) + integral over the upper hemisphere of
     L cos(theta) dOmega (luminances), the card's radiance 0.18 E / pi, so
-    the exposure is log2(pi / E). A black sky (E = 0) gives 0.
+    the exposure is log2(pi / E) (:mod:`skybake.core.exposure`). A black sky
+    (E = 0) gives 0.
     """
-    from ..core import colour
-    img = np.asarray(image, dtype=np.float64)
+    from ..core import exposure
+    img = np.asarray(image)
     h, w = img.shape[:2]
-    lum = colour.rgb_luminance(img[..., :3].reshape(-1, 3), colorspace).reshape(h, w)
-    e = _horizontal_illuminance(lum, w, h, sun_irradiance_w_m2, sun_elevation_deg)
-    return float(math.log2(math.pi / e)) if e > 0.0 else 0.0
-
-
-def _horizontal_illuminance(lum, w, h, sun_irradiance_w_m2, sun_elevation_deg):
-    from ..core import equirect
-    z = equirect.directions(w, h)[..., 2]
-    sa = equirect.solid_angles(w, h)
-    e_sky = float(np.sum(np.where(z > 0.0, np.maximum(lum, 0.0) * z * sa, 0.0)))
-    e_sun = max(0.0, float(sun_irradiance_w_m2)) * max(0.0, math.sin(math.radians(
-        float(sun_elevation_deg))))
-    return e_sky + e_sun
+    e = exposure.sky_irradiance(img, w, h, colorspace) + exposure.lamp_irradiance(
+        sun_irradiance_w_m2, math.sin(math.radians(float(sun_elevation_deg))))
+    return exposure.grey_exposure(e) if e > 0.0 else 0.0
 
 
 def camera_directions(width: int, height: int, samples_x: int = 64) -> np.ndarray:
@@ -522,7 +513,7 @@ def render_skies(scene: bpy.types.Scene, skies: list[Sky], work_dir: str, colors
     A temporary world (:func:`new_world`, turned by ``north_offset_deg``
     about +Z) and a temporary Sun lamp (:func:`.sun_lamp.apply`, the same
     north offset on top of the request's) stand in for the scene's own;
-    its Skybake Sun is hidden from the render meanwhile. ``exposure_ev``
+    its Skybake Sun and Moon are hidden from the render meanwhile. ``exposure_ev``
     (one EV per sky, clamped to [-32, 32]) sets the view exposure; None
     leaves it. World, lamp visibility, exposure and output format are put
     back afterwards, whatever happens. ``progress(fraction, stage)`` runs
@@ -542,10 +533,11 @@ def render_skies(scene: bpy.types.Scene, skies: list[Sky], work_dir: str, colors
         saved.save(scene, "world")
         saved.save(scene.render.image_settings, "file_format", "color_mode", "color_depth")
         saved.save(scene.view_settings, "exposure")
-        own = sun_lamp.find_lamp(scene)
-        if own is not None:
-            saved.save(own, "hide_render")
-            own.hide_render = True
+        for kind in sun_lamp.KINDS:
+            own = sun_lamp.find_lamp(scene, kind)
+            if own is not None:
+                saved.save(own, "hide_render")
+                own.hide_render = True
         scene.world = world
         for k, sky in enumerate(skies):
             if progress:

@@ -1,12 +1,14 @@
 """Skybake operators.
 
 * ``skybake.bake``      Bake & Assign: bake the sky, show it in the world,
-                        update the Skybake Sun (worker thread in the UI).
-* ``skybake.sync_sun``  Create or update the Skybake Sun only.
-* ``skybake.timelapse`` Bake a sequence over the frame range; keyframe the sun.
+                        update the Skybake Sun and Moon (worker thread in the UI).
+* ``skybake.sync_sun``  Create or update the Skybake Sun and Moon only.
+* ``skybake.timelapse`` Bake a sequence over the frame range; keyframe the lamps.
 * ``skybake.compare``   Render presets x models into one contact sheet.
 * ``skybake.remove``    Take Skybake out of the scene's world (restoring the
-                        previous shader) and delete its lamp.
+                        previous shader) and delete its lamps.
+* ``skybake.apply_exposure`` (:mod:`.meter`) Set the view exposure from the
+                        sky's meter.
 * ``skybake.set_now``   Set date and local time to now.
 * ``skybake.open_presets_folder`` Open the user atmosphere presets folder.
 
@@ -22,7 +24,7 @@ import bpy
 from bpy.props import BoolProperty
 from bpy.types import Operator
 
-from . import compare, jobs, properties, request, sky, sun_lamp, timelapse, world
+from . import compare, jobs, meter, properties, request, sky, sun_lamp, timelapse, world
 
 if TYPE_CHECKING:
     from ..core.bake import BakeResult
@@ -66,7 +68,7 @@ class _BakeOperator(jobs.AsyncOperator):
 
 
 class SKYBAKE_OT_bake(_BakeOperator, Operator):
-    """Bake the sky for this place and time, show it in the world and update the Skybake Sun"""
+    """Bake the sky for this place and time, show it in the world and update the Skybake Sun and Moon"""  # noqa: E501
     bl_idname = "skybake.bake"
     bl_label = "Bake & Assign"
 
@@ -95,9 +97,9 @@ class SKYBAKE_OT_bake(_BakeOperator, Operator):
 
 
 class SKYBAKE_OT_sync_sun(_BakeOperator, Operator):
-    """Create or update the Skybake Sun lamp for this place and time (direction, strength, colour)"""  # noqa: E501
+    """Create or update the Skybake Sun and Moon lamps for this place and time (direction, strength, colour)"""  # noqa: E501
     bl_idname = "skybake.sync_sun"
-    bl_label = "Sync Sun Lamp"
+    bl_label = "Sync Lamps"
 
     def bake(self, scene: bpy.types.Scene) -> tuple:
         # The lamp needs the model's transmittance, not the texture: a tiny,
@@ -109,6 +111,8 @@ class SKYBAKE_OT_sync_sun(_BakeOperator, Operator):
 
     def assign(self, scene: bpy.types.Scene, result: "BakeResult") -> set[str]:
         ob = sun_lamp.sync(scene, result.sun, scene.skybake.north_offset)
+        if scene.skybake.sync_moon:
+            sun_lamp.sync_moon(scene, result, scene.skybake.north_offset)
         sun = result.sun
         self.report({'INFO'}, f"Skybake: {ob.name} at {sun.elevation_deg:.1f}\u00b0 elevation, "
                               f"{sun.azimuth_deg:.1f}\u00b0 azimuth, "
@@ -117,7 +121,7 @@ class SKYBAKE_OT_sync_sun(_BakeOperator, Operator):
 
 
 class SKYBAKE_OT_timelapse(_BakeOperator, Operator):
-    """Bake one sky per frame of the frame range, play them as an image sequence and keyframe the Skybake Sun"""  # noqa: E501
+    """Bake one sky per frame of the frame range, play them as an image sequence and keyframe the Skybake Sun and Moon"""  # noqa: E501
     bl_idname = "skybake.timelapse"
     bl_label = "Bake Time-Lapse"
 
@@ -140,8 +144,9 @@ class SKYBAKE_OT_timelapse(_BakeOperator, Operator):
 
     def assign(self, scene: bpy.types.Scene, results: "list[BakeResult]") -> set[str]:
         image = timelapse.apply(scene, results, self._frames, self._request.colorspace,
-                                scene.skybake.north_offset)
+                                scene.skybake.north_offset, sync_moon=scene.skybake.sync_moon)
         sky.record(image, self._target, self._request.width, self._request.resolved_height)
+        meter.record(image, results, self._frames[0])
         self.report({'WARNING'} if self._temporary else {'INFO'}, (
             f"Skybake: {len(results)} frames baked" +
             (" into a temporary folder (deleted when Blender quits): save the file or set an "
@@ -188,30 +193,27 @@ class SKYBAKE_OT_compare(Operator):
 
 
 class SKYBAKE_OT_remove(Operator):
-    """Take the Skybake sky out of the world (the previous world shader comes back) and delete the Skybake Sun"""  # noqa: E501
+    """Take the Skybake sky out of the world (the previous world shader comes back) and delete the Skybake Sun and Moon"""  # noqa: E501
     bl_idname = "skybake.remove"
     bl_label = "Remove Skybake Sky"
     bl_options = {'REGISTER', 'UNDO'}
 
-    remove_lamp: BoolProperty(name="Remove Sun Lamp", default=True)
+    remove_lamp: BoolProperty(name="Remove Lamps", default=True)
 
     @classmethod
     def poll(cls, context: bpy.types.Context) -> bool:
         return context.scene is not None and (
             world.group_node(context.scene.world) is not None
-            or sun_lamp.find_lamp(context.scene) is not None)
+            or any(sun_lamp.find_lamp(context.scene, k) is not None for k in sun_lamp.KINDS))
 
     def execute(self, context: bpy.types.Context) -> set[str]:
         scene = context.scene
         world.remove_from_world(scene.world)   # also its node group and image
         if self.remove_lamp:
-            ob = sun_lamp.find_lamp(scene)
-            if ob is not None:
-                light = ob.data
-                sun_lamp.clear_animation(ob)
-                bpy.data.objects.remove(ob)
-                if light is not None and light.users == 0:
-                    bpy.data.lights.remove(light)
+            for kind in sun_lamp.KINDS:
+                ob = sun_lamp.find_lamp(scene, kind)
+                if ob is not None:
+                    sun_lamp.remove(ob)
         return {'FINISHED'}
 
 

@@ -210,7 +210,7 @@ def _live_update(self, context):
 
 
 def _north_offset_update(self, context):
-    # Turn the baked sky and a static Skybake Sun live, without re-baking.
+    # Turn the baked sky and the static Skybake Sun and Moon live, without re-baking.
     from . import sun_lamp, world
     scene = context.scene if context else None
     if scene is None or getattr(scene, "skybake", None) != self:
@@ -220,6 +220,12 @@ def _north_offset_update(self, context):
         sun_lamp.apply_north_offset(scene, self.north_offset)
     except Exception as ex:  # noqa: BLE001 - never raise into the UI from an update
         print(f"Skybake: north offset update failed: {ex}")
+
+
+def _sky_switch(name: str, description: str, default: bool = True):
+    """A switch of the texture (live mode re-bakes when it changes)."""
+    return BoolProperty(name=name, description=description, default=default,
+                        update=_sky_update)
 
 
 # ---------------------------------------------------------------------------
@@ -330,6 +336,17 @@ class SkybakeSettings(PropertyGroup):
         default=False, update=_sky_update,
     )
 
+    # -- night -------------------------------------------------------------------
+    night_sky: _sky_switch(
+        "Night Sky", "Add what lights the night, each where it contributes: the Moon, the "
+        "stars and the dark sky's own glow (airglow, unresolved starlight, zodiacal light). "
+        "Off: the sun's sky alone")
+    stars: _sky_switch("Stars", "Paint the catalogue's stars (to magnitude 6.5) after sunset")
+    moon: _sky_switch("Moon", "The Moon: the Skybake Moon lamp while it is above the horizon, "
+                      "and the sky it lights after sunset")
+    moon_disc: _sky_switch("Moon Disc in Texture", "Paint the lit lunar disc with its phase "
+                           "into the texture; the Skybake Moon's strength is then 0", False)
+
     # -- output ------------------------------------------------------------------
     width: IntProperty(name="Width", description="Texture width in pixels (equirectangular, 2:1)",
                        default=1024, min=8, max=16384, soft_max=8192, subtype='PIXEL',
@@ -351,6 +368,12 @@ class SkybakeSettings(PropertyGroup):
     )
     sync_sun: BoolProperty(
         name="Sun Lamp", description="Bake & Assign also creates or updates the Skybake Sun lamp",
+        default=True,
+    )
+    sync_moon: BoolProperty(
+        name="Moon Lamp",
+        description=("Bake & Assign also creates or updates the Skybake Moon lamp while the "
+                     "Moon is up (strength 0 and hidden while it is down)"),
         default=True,
     )
     live: BoolProperty(

@@ -69,6 +69,15 @@ def preset_argument(name: str) -> str:
     return name
 
 
+def night_fields(s: properties.SkybakeSettings) -> dict[str, object]:
+    """The request's night fields (core.night) from the panel's switches:
+    each term "auto" (where it contributes) when on, else "off"."""
+    moon = bool(s.night_sky and s.moon)
+    return {"night": "auto" if s.night_sky else "off",
+            "stars": "auto" if s.night_sky and s.stars else "off",
+            "moon": "auto" if moon else "off", "moon_disc": bool(moon and s.moon_disc)}
+
+
 def build_request(scene: bpy.types.Scene, **overrides) -> BakeRequest:
     """BakeRequest for the scene's Skybake settings; ``overrides`` replace fields.
 
@@ -89,7 +98,7 @@ def build_request(scene: bpy.types.Scene, **overrides) -> BakeRequest:
         exposure_ev=float(s.exposure),
         turbidity=float(s.turbidity) if s.use_turbidity else None,
         ground_albedo=float(s.ground_albedo) if s.use_ground_albedo else None,
-        sun_disc=bool(s.sun_disc), ground=s.ground,
+        sun_disc=bool(s.sun_disc), ground=s.ground, **night_fields(s),
         output_exr=None, output_png=None, cache_dir=cache_dir(), use_cache=True,
         make_dirs=True,
     )

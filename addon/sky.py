@@ -11,7 +11,8 @@ panel's) are shown as they are and never re-baked by a render.
 
 :func:`assign_result` is the one way a bake result reaches the world: the
 world's Skybake image reloaded in place, the world's one group node
-(:mod:`.world`), the record, and the Skybake Sun.
+(:mod:`.world`), the record and the exposure meter, and the Skybake Sun and
+Moon.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from typing import TYPE_CHECKING
 
 import bpy
 
-from . import live, request, sun_lamp, world
+from . import live, meter, request, sun_lamp, world
 
 if TYPE_CHECKING:
     from ..core.bake import BakeResult
@@ -35,8 +36,8 @@ SOURCE_COMMAND_LINE = "command line"
 def settings_key(scene: bpy.types.Scene) -> str:
     """A digest of every setting that changes the baked texture except its
     size: place, time, atmosphere (a user preset's file time too), model,
-    ground, sun disc, exposure, the file's working space and Skybake's
-    version. The north offset is not in it: the world's Mapping turns north
+    ground, sun disc, exposure, the file's working space, the night
+    switches and Skybake's version. The north offset is not in it: the world's Mapping turns north
     without a bake."""
     from ..core import __version__
     s = scene.skybake
@@ -53,6 +54,7 @@ def settings_key(scene: bpy.types.Scene) -> str:
         s.turbidity if s.use_turbidity else None,
         s.ground_albedo if s.use_ground_albedo else None,
         s.ground, s.sun_disc, s.exposure, request.working_space(),
+        s.night_sky, s.stars, s.moon, s.moon_disc,
     ]
     return hashlib.sha256(json.dumps(values).encode()).hexdigest()[:16]
 
@@ -105,11 +107,14 @@ def needs_bake(scene: bpy.types.Scene) -> bool:
 
 def assign_result(scene: bpy.types.Scene, result: BakeResult, colorspace: str, *,
                   baked: live.Target | None, preview: bool = False, pack: bool = False,
-                  source: str = "", sync_sun: bool | None = None) -> bpy.types.Image:
+                  source: str = "", sync_sun: bool | None = None,
+                  sync_moon: bool | None = None) -> bpy.types.Image:
     """Show a core bake result as the scene's world and update the Skybake
-    Sun (``sync_sun``, None: as the settings say). The world's Skybake image
-    is reloaded in place and its one group node kept; ``baked`` is recorded
-    on the image (:func:`record`); ``pack`` packs the texture into the file."""
+    Sun and Moon (``sync_sun``, ``sync_moon``; None: as the settings say).
+    The world's Skybake image is reloaded in place and its one group node
+    kept; ``baked`` is recorded on the image (:func:`record`), and so is
+    its exposure meter (:func:`.meter.record`); ``pack`` packs the texture
+    into the file."""
     s = scene.skybake
     image = world.load_image(result.exr_path, world.ROLE_IMAGE, colorspace=colorspace,
                              reuse=world.current_image(scene.world))
@@ -117,7 +122,10 @@ def assign_result(scene: bpy.types.Scene, result: BakeResult, colorspace: str, *
         image.pack()
     height, width = result.image.shape[:2] if result.image is not None else (0, 0)
     record(image, baked, width, height, preview, source)
+    meter.record(image, [result])
     world.assign(scene, image, s.north_offset)
     if s.sync_sun if sync_sun is None else sync_sun:
         sun_lamp.sync(scene, result.sun, s.north_offset)
+    if s.sync_moon if sync_moon is None else sync_moon:
+        sun_lamp.sync_moon(scene, result, s.north_offset)
     return image

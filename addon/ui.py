@@ -3,7 +3,8 @@
 Both places draw the same panels (one draw function per panel, two
 registered classes each). The readouts (sun elevation and azimuth, sunrise,
 sunset) come from skybake.core.sun and are cached per input, so redraws cost
-nothing; the sky's state (current, preview, stale, baking with progress,
+nothing; the exposure hint is the meter kept on the world's image
+(:mod:`.meter`); the sky's state (current, preview, stale, baking with progress,
 the last bake's time) comes from live mode (:func:`.live.readout`).
 """
 
@@ -12,7 +13,7 @@ from __future__ import annotations
 import bpy
 from bpy.types import Panel
 
-from . import geo, live, live_bake, sun_lamp, world
+from . import geo, live, live_bake, meter, sun_lamp, world
 from .presets import SKYBAKE_PT_settings_presets
 from .properties import SkybakeSettings
 
@@ -173,6 +174,33 @@ def draw_atmosphere(self: Panel, context: bpy.types.Context) -> None:
     layout.prop(s, "sun_disc")
 
 
+def draw_night(self: Panel, context: bpy.types.Context) -> None:
+    layout, s = _split_layout(self, context)
+    layout.prop(s, "night_sky")
+    col = layout.column()
+    col.active = s.night_sky
+    col.prop(s, "stars")
+    col.prop(s, "moon")
+    sub = col.column()
+    sub.active = s.moon
+    sub.prop(s, "moon_disc")
+    sub.prop(s, "sync_moon")
+    lamp = sun_lamp.find_lamp(context.scene, sun_lamp.MOON)
+    if lamp is not None and lamp.hide_render and not sun_lamp.is_animated(lamp):
+        layout.label(text="The Skybake Moon is hidden: the Moon is down or off", icon='INFO')
+
+
+def draw_exposure(self: Panel, context: bpy.types.Context) -> None:
+    layout = self.layout
+    col = layout.column(align=True)
+    for icon, text in meter.lines(meter.reading(context.scene)):
+        col.label(text=text, icon=icon)
+    row = layout.row(align=True)
+    row.operator("skybake.apply_exposure", icon='CHECKMARK')
+    row.operator("skybake.revert_exposure", text="", icon='LOOP_BACK')
+    layout.label(text=f"View Exposure now {context.scene.view_settings.exposure:+.2f}")
+
+
 def draw_output(self: Panel, context: bpy.types.Context) -> None:
     layout, s = _split_layout(self, context)
     col = layout.column(align=True)
@@ -233,6 +261,8 @@ _BODIES = [
     ("location", "Location", draw_location, "main", False),
     ("time", "Date & Time", draw_time, "main", False),
     ("atmosphere", "Atmosphere", draw_atmosphere, "main", False),
+    ("night", "Night", draw_night, "main", True),
+    ("exposure", "Exposure", draw_exposure, "main", False),
     ("output", "Texture", draw_output, "main", True),
     ("timelapse", "Time-Lapse", draw_timelapse, "main", True),
     ("compare", "Compare Presets", draw_compare, "main", True),

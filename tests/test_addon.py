@@ -7,7 +7,7 @@ _CONFIG / _SCRIPTS pointing into a temporary folder *before* bpy is
 imported, it installs the zip built by tools/build_extension.py (no
 wheels), enables it, drives the operators as a user would (background
 mode: synchronous) and writes what it measured to a JSON file, which the
-``blender`` tests below check one claim each. The repository is *not* on
+``blender`` tests below check one claim each (tests/addon_scenario.py). The repository is *not* on
 the subprocess's sys.path, so the extension must work as installed
 (``bl_ext.*`` package, relative imports only), and colour-science, scipy,
 Pillow, pvlib, imageio and the OpenEXR bindings are made unimportable first
@@ -28,11 +28,11 @@ import subprocess
 import sys
 import textwrap
 
+import addon_scenario
 import numpy as np
 import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-TESTS = os.path.join(ROOT, "tests")
 
 # addon/geo.py is pure Python (no bpy): load it by path, without the add-on.
 _spec = importlib.util.spec_from_file_location("_skybake_addon_geo",
@@ -148,67 +148,7 @@ def test_contact_sheet_rejects(kwargs, word):
 # Blender: one scenario in a subprocess
 # ---------------------------------------------------------------------------
 
-SCENARIO = r'''
-import json, math, os, sys, traceback
-BASE, ZIP, OUT, TESTS = sys.argv[1:5]
-sys.path.insert(0, TESTS)            # blender_util and blocked_imports; NOT the repository root
-# Inside Blender there is no colour-science, scipy, Pillow, pvlib, imageio or
-# OpenEXR module: block them before anything is imported.
-import blocked_imports
-blocked_imports.install()
-for key, sub in (("BLENDER_USER_EXTENSIONS", "ext"), ("BLENDER_USER_CONFIG", "config"),
-                 ("BLENDER_USER_SCRIPTS", "scripts")):
-    os.environ[key] = os.path.join(BASE, sub)
-# A `pip install -e .` puts the repository's `skybake` on the path
-# of this venv; real Blender has no such thing. Take it away, so that only
-# the extension's own copy (bl_ext.user_default.skybake.core) can be found.
-sys.meta_path[:] = [f for f in sys.meta_path
-                    if not (getattr(f, "__module__", "")
-                            or type(f).__module__).startswith("__editable__")]
-sys.path_hooks[:] = [h for h in sys.path_hooks
-                     if not (getattr(h, "__module__", "") or "").startswith("__editable__")]
-sys.path_importer_cache.clear()
-import importlib.util
-REPO_CORE = (importlib.util.find_spec("skybake") is not None
-             or importlib.util.find_spec("core") is not None)
-import numpy as np
-import bpy
-import blender_util as bu
-
-R = {"t": {}, "blocked_importable": blocked_imports.still_importable()}
-import time as _time_mod
-_T0 = _time_mod.time()
-def mark(name):
-    R["t"][name] = round(_time_mod.time() - _T0, 2)
-def save():
-    with open(OUT, "w") as fh:
-        json.dump(R, fh, indent=1, default=str)
-
-def angle_deg(a, b):
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    c = np.dot(a, b) / np.linalg.norm(a) / np.linalg.norm(b)
-    return float(np.degrees(np.arccos(np.clip(c, -1, 1))))
-
-def run_op(op, **kw):
-    try:
-        return sorted(op(**kw))
-    except RuntimeError as ex:          # an operator that reported an error
-        return ["ERROR: " + str(ex)]
-
-try:
-    bpy.ops.extensions.package_install_files(filepath=ZIP, repo="user_default",
-                                             enable_on_install=True)
-    MOD = "bl_ext.user_default.skybake"
-    R["enabled"] = MOD in bpy.context.preferences.addons
-    R["repo_core_importable"] = REPO_CORE or "core" in sys.modules or "skybake" in sys.modules
-    import importlib
-    core = importlib.import_module(MOD + ".core")
-    from importlib import import_module
-    exr = import_module(MOD + ".core.exr")
-    equirect = import_module(MOD + ".core.equirect")
-    world_mod = import_module(MOD + ".addon.world")
-    lamp_mod = import_module(MOD + ".addon.sun_lamp")
-    ui = import_module(MOD + ".addon.ui")
+SCENARIO = addon_scenario.script(r'''
 
     scene = bu.new_scene()            # empty file, Cycles, Standard view
     bu.configure_cycles(scene, 32, 32, samples=4)
@@ -405,7 +345,11 @@ try:
         return {
             "group_nodes": sum(1 for n in t.nodes if n.bl_idname == "ShaderNodeGroup"),
             "node_groups": len(bpy.data.node_groups),
-            "sun_objects": sum(1 for o in bpy.data.objects if o.type == "LIGHT"),
+            "sun_objects": sum(1 for o in bpy.data.objects
+                               if o.type == "LIGHT" and o.get("skybake") == "sun"),
+            "moon_objects": [(o.hide_render, o.data.energy) for o in bpy.data.objects
+                             if o.type == "LIGHT" and o.get("skybake") == "moon"],
+            "light_objects": sum(1 for o in bpy.data.objects if o.type == "LIGHT"),
             "lights": len(bpy.data.lights),
             "skybake_images": len(world_mod.find_images()),
             "surface_from": t.nodes["World Output"].inputs["Surface"].links[0].from_node.name
@@ -801,10 +745,7 @@ try:
     }
     R["handlers_after"] = ours_in_handlers()
     mark("end")
-except Exception:
-    R["exception"] = traceback.format_exc()
-save()
-'''
+''')
 
 
 # A render farm opens the saved file with no Skybake installed: the world's
@@ -824,7 +765,7 @@ scene = bpy.data.scenes["Scene"]
 st = scene.render.image_settings
 st.file_format, st.color_mode, st.color_depth = "OPEN_EXR", "RGB", "32"
 scene.render.use_file_extension = False
-lamp = next(o for o in scene.objects if o.type == "LIGHT")
+lamp = next(o for o in scene.objects if o.type == "LIGHT" and o.get("skybake") == "sun")
 for f in (2, 4):
     scene.frame_set(f)
     path = os.path.join(BASE, f"farm{f}.exr")
@@ -841,30 +782,11 @@ with open(OUT, "w") as fh:
 '''
 
 
-def _build_zip(out_dir):
-    sys.path.insert(0, os.path.join(ROOT, "tools"))
-    try:
-        import build_extension
-    finally:
-        sys.path.pop(0)
-    return build_extension.build(os.path.join(out_dir, "skybake.zip"), quiet=True)
-
-
 @pytest.fixture(scope="module")
 def scenario(tmp_path_factory):
     pytest.importorskip("bpy")
     base = tmp_path_factory.mktemp("skybake_blender")
-    zip_path = _build_zip(str(base))
-    script = base / "scenario.py"
-    script.write_text(textwrap.dedent(SCENARIO))
-    out = base / "result.json"
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    proc = subprocess.run([sys.executable, str(script), str(base), zip_path, str(out), TESTS],
-                          capture_output=True, text=True, timeout=600, env=env, cwd=str(base))
-    assert out.exists(), (f"scenario crashed (exit {proc.returncode}):\n{proc.stdout[-3000:]}\n"
-                          f"{proc.stderr[-3000:]}")
-    result = json.loads(out.read_text())
-    result["_log"] = proc.stdout[-4000:] + proc.stderr[-4000:]
+    result = addon_scenario.run(base, SCENARIO)
     blend = base / "farm.blend"
     if blend.exists():
         farm_dir = base / "farm"
@@ -872,17 +794,14 @@ def scenario(tmp_path_factory):
         (farm_dir / "farm.py").write_text(textwrap.dedent(FARM))
         farm_out = farm_dir / "result.json"
         proc = subprocess.run([sys.executable, str(farm_dir / "farm.py"), str(farm_dir), str(blend),
-                               str(farm_out)], capture_output=True, text=True, timeout=300, env=env,
-                              cwd=str(farm_dir))
+                               str(farm_out)], capture_output=True, text=True, timeout=300,
+                              env=addon_scenario.env(), cwd=str(farm_dir))
         result["farm"] = json.loads(farm_out.read_text()) if farm_out.exists() else \
             {"error": proc.stdout[-2000:] + proc.stderr[-2000:]}
     return result
 
 
-def _get(r, key):
-    assert "exception" not in r, r["exception"] + "\n" + r["_log"]
-    assert key in r, f"scenario did not reach {key!r}\n{r['_log']}"
-    return r[key]
+_get = addon_scenario.get
 
 
 @pytest.mark.blender
@@ -1002,7 +921,11 @@ def test_rebake_does_not_duplicate_and_keeps_user_nodes(scenario):
     assert _get(scenario, "bake_again") == ["FINISHED"]
     c = _get(scenario, "census_after_bakes")
     assert c["group_nodes"] == 1 and c["node_groups"] == 1
-    assert c["sun_objects"] == 1 and c["lights"] == 1
+    assert c["sun_objects"] == 1
+    # The Moon was up at 13:48 (a Skybake Moon was made) and down at 21:12,
+    # the last bake: the same one lamp, hidden, strength 0.
+    assert c["moon_objects"] == [[True, 0.0]]
+    assert c["light_objects"] == 2 and c["lights"] == 2
     assert c["skybake_images"] == 1
     assert c["surface_from"] == "Skybake Sky"
     assert c["user_nodes"] == ["User Background", "User Value"]
@@ -1030,6 +953,7 @@ def test_timelapse_frames_differ_without_handlers(scenario):
     assert _get(scenario, "lamp_action") is True
     c = _get(scenario, "census_after_timelapse")
     assert c["group_nodes"] == 1 and c["sun_objects"] == 1
+    assert c["moon_objects"] == [[True, 0.0]]   # the Moon is down on every frame
     assert c["skybake_images"] == 1          # the static sky it replaced is gone
     # Nothing runs on frame changes or depsgraph updates (the sequence and the
     # keyframes play by themselves; see the farm test below).
