@@ -2,7 +2,7 @@
 
 Both carry the same light, the body's spectral irradiance after atmospheric
 transmittance E0(lambda) T(lambda), converted to RGB on the texture's
-radiometric scale (docs/design.md, "Radiometric scale"). The Moon's lamp
+radiometric scale (docs/design.md, "Units and frames"). The Moon's lamp
 (:class:`MoonLamp`) is built the same way from its top-of-atmosphere
 spectrum (core.moonlight); its disc is painted with its phase.
 """

@@ -76,6 +76,10 @@ Departures from 2017, and what each is for:
     an equirect texture everything that depends on mu only is done per row:
     the numbers of the 4-D lookup to 2e-6, a 2048 x 1024 sky in 0.5 s from
     tables in memory.
+12. **Orders >= 2 at fewer wavelengths** (:mod:`.spectral`, setting
+    ``multiple_wavelengths``): computed at 7 of the default 12 wavelengths
+    and fitted at the rest in log space; multiple scattering is spectrally
+    smooth, and the precompute of orders >= 2 shrinks in proportion.
 
 Besides: the quadrature along each texel's ray is Gauss-Legendre graded
 towards the ray's perigee (``single.graded_nodes``; with uniform nodes the
