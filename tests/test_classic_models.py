@@ -23,6 +23,10 @@ What is checked, and against what (never against the code under test):
   of eqs. 7-10, and zero exactly for the rays that never enter the layer;
 * physics: more orders add light; the mirror symmetry about the sun's
   vertical plane; Klassen's layers keep each constituent's column.
+
+"Seed paper": D. A. R. Lopes, A. Ramires Fernandes, "Atmospheric Scattering -
+State of the Art", Departamento de Informatica, Universidade do Minho (the survey
+whose models Skybake implements; its equations are cited as "seed eq. N").
 """
 import itertools
 

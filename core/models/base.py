@@ -8,7 +8,7 @@ needs to know about it; nobody probes a model's constructor or methods:
   ``summary`` (one line);
 * ``capabilities`` (:class:`Capabilities`): what it supports; requests
   outside it raise :class:`UnsupportedCase`;
-* ``options`` (a tuple of :class:`Option`): every keyword the constructor
+* ``options_spec`` (a tuple of :class:`Option`): every keyword the constructor
   takes, with type, range, default and one line of help. Unknown names and
   bad values raise :class:`OptionError` naming the allowed options/range;
 * ``precompute`` (:class:`Precompute`): whether and how it builds

@@ -1,4 +1,5 @@
-"""Hosek & Wilkie 2012, "An Analytic Model for Full Spectral Sky-Dome Radiance".
+"""Hosek & Wilkie 2012: L. Hosek, A. Wilkie, "An Analytic Model for Full Spectral
+Sky-Dome Radiance", ACM Trans. Graph. 31(4):95, 2012.
 
 Seed paper section 3.4 (last paragraph). Per wavelength band the sky
 radiance is the nine-parameter extension of the Perez formula (Hosek &
@@ -29,6 +30,10 @@ turbidity outside the fitted grid -> UnsupportedCase; views below the
 horizon see a Lambertian ground lit by this model's sky irradiance and the
 direct sun (as in ``preetham99``); altitude is ignored up to 1 km (a
 ground-level model). Evaluation uses numpy only.
+
+"Seed paper": D. A. R. Lopes, A. Ramires Fernandes, "Atmospheric Scattering -
+State of the Art", Departamento de Informatica, Universidade do Minho (the survey
+whose models Skybake implements; its equations are cited as "seed eq. N").
 """
 from __future__ import annotations
 
