@@ -131,6 +131,84 @@ def constant_profile(top_m: float) -> DensityProfile:
 
 
 @dataclass(frozen=True)
+class StretchedExponentialProfile(DensityProfile):
+    """exp(-coefficient (h / length_m)^exponent), h the altitude in m.
+
+    Blender 5.0's Multiple Scattering sky uses it for air, with h in km:
+    exp(-0.07771971 h^1.16364243) (intern/sky/source/sky_multiple_scattering.cpp,
+    ``get_molecular_scattering_coefficient``). ``scale_height_m`` stays None
+    (it promises a pure exponential); 0.001, 0.01, 0.1 and 1..10 times the 1/e
+    altitude ``e_folding_m`` are declared as kinks so that quadratures resolve
+    the profile (its derivative is singular at h = 0 for exponents above 1).
+    """
+    coefficient: float = 1.0
+    exponent: float = 1.0
+    length_m: float = 1000.0
+
+    def __call__(self, h_m: np.ndarray | float) -> np.ndarray:
+        h = np.maximum(np.asarray(h_m, dtype=np.float64), 0.0)
+        return np.exp(-self.coefficient * (h / self.length_m) ** self.exponent)
+
+    @property
+    def e_folding_m(self) -> float:
+        """Altitude (m) where the density is 1/e: length_m coefficient^(-1/exponent)."""
+        return float(self.length_m * self.coefficient ** (-1.0 / self.exponent))
+
+    def spec(self) -> dict[str, Any]:
+        return {"type": "stretched-exponential", "coefficient": self.coefficient,
+                "exponent": self.exponent, "length_m": self.length_m}
+
+
+@dataclass(frozen=True)
+class LogNormalProfile(DensityProfile):
+    """Log-normal layer: (m/h) exp(-ln(h/m)^2 / (2 sigma^2)) scaled to a maximum of 1.
+
+    m = ``median_m``; the maximum lies at h = m exp(-sigma^2). Blender 5.0's
+    Multiple Scattering sky describes its ozone this way, h in km:
+    exp(-(ln h - 3.22261)^2 x 5.55555555 - ln h), i.e. m = exp(3.22261) km,
+    sigma = 0.3 (``get_molecular_absorption_coefficient``).
+    """
+    median_m: float = 25_000.0
+    sigma: float = 0.3
+
+    def __call__(self, h_m: np.ndarray | float) -> np.ndarray:
+        h = np.asarray(h_m, dtype=np.float64)
+        x = np.log(np.maximum(h, 1e-3) / self.median_m)
+        # log of the profile minus log of its maximum, 0 at x = -sigma^2
+        return np.exp(-(x + self.sigma ** 2) ** 2 / (2.0 * self.sigma ** 2))
+
+    def spec(self) -> dict[str, Any]:
+        return {"type": "log-normal", "median_m": self.median_m, "sigma": self.sigma}
+
+
+def stretched_exponential_profile(coefficient: float, exponent: float,
+                                  length_m: float = 1000.0) -> StretchedExponentialProfile:
+    """exp(-coefficient (h / length_m)^exponent); see :class:`StretchedExponentialProfile`."""
+    for name, v in (("coefficient", coefficient), ("exponent", exponent),
+                    ("length_m", length_m)):
+        if not (np.isfinite(v) and v > 0):
+            raise ValueError(f"stretched exponential profile: {name} = {v!r} must be > 0")
+    H = length_m * coefficient ** (-1.0 / exponent)
+    kinks = (1e-3, 1e-2, 0.1) + tuple(float(k) for k in range(1, 11))
+    return StretchedExponentialProfile(layers=(), breaks_m=tuple(k * H for k in kinks),
+                                       coefficient=float(coefficient),
+                                       exponent=float(exponent), length_m=float(length_m))
+
+
+def log_normal_profile(median_m: float, sigma: float) -> LogNormalProfile:
+    """Log-normal layer of median ``median_m`` and log-width ``sigma``; see
+    :class:`LogNormalProfile`. Kinks are declared at the maximum and at
+    e^(+-2 sigma) around the median, so that quadratures resolve the layer."""
+    if not (np.isfinite(median_m) and median_m > 0):
+        raise ValueError(f"log-normal profile: median_m = {median_m!r} must be > 0")
+    if not (np.isfinite(sigma) and 0 < sigma <= 3):
+        raise ValueError(f"log-normal profile: sigma = {sigma!r} must be in (0, 3]")
+    breaks = tuple(float(median_m * np.exp(k)) for k in (-2 * sigma, -sigma * sigma, 2 * sigma))
+    return LogNormalProfile(layers=(), breaks_m=breaks, median_m=float(median_m),
+                            sigma=float(sigma))
+
+
+@dataclass(frozen=True)
 class Constituent:
     """One kind of particle: density profile, spectra at density 1, phase.
 
@@ -343,5 +421,6 @@ def make_constituent(name: str, kind: str, density: DensityProfile,
 
 
 __all__ = ["Atmosphere", "Coefficients", "Constituent", "DensityLayer", "DensityProfile",
-           "constant_profile", "exponential_profile", "tent_profile", "make_constituent",
-           "_phase"]
+           "LogNormalProfile", "StretchedExponentialProfile", "constant_profile",
+           "exponential_profile", "log_normal_profile", "stretched_exponential_profile",
+           "tent_profile", "make_constituent", "_phase"]

@@ -16,7 +16,16 @@ import numpy as np
 
 from . import phase as phase_mod
 from . import spectra
-from .atmosphere import Atmosphere, Constituent, constant_profile, exponential_profile, tent_profile
+from .atmosphere import (
+    Atmosphere,
+    Constituent,
+    DensityProfile,
+    constant_profile,
+    exponential_profile,
+    log_normal_profile,
+    stretched_exponential_profile,
+    tent_profile,
+)
 
 PRESET_DIR = Path(__file__).resolve().parent.parent / "presets"
 
@@ -144,8 +153,19 @@ def _table(f: _Fields, key_wl="wavelengths_nm", key_v="values", lo=None, hi=None
 
 
 def _density(f: _Fields):
-    kind = f.string("type", required=True, choices=("exponential", "tent", "constant"))
-    if kind == "exponential":
+    kind = f.string("type", required=True, choices=("exponential", "tent", "constant",
+                                                    "stretched-exponential", "log-normal"))
+    prof: DensityProfile
+    if kind == "stretched-exponential":
+        prof = stretched_exponential_profile(
+            f.number("coefficient", required=True, lo=0.0, hi=1e6, lo_open=True),
+            f.number("exponent", required=True, lo=0.0, hi=10.0, lo_open=True),
+            1e3 * f.number("length_km", default=1.0, lo=0.0, hi=1000.0, lo_open=True))
+    elif kind == "log-normal":
+        prof = log_normal_profile(
+            1e3 * f.number("median_km", required=True, lo=0.0, hi=1000.0, lo_open=True),
+            f.number("sigma", required=True, lo=0.0, hi=3.0, lo_open=True))
+    elif kind == "exponential":
         H = f.number("scale_height_km", required=True, lo=0.0, hi=1000.0, lo_open=True)
         prof = exponential_profile(H * 1e3)
     elif kind == "tent":
@@ -191,8 +211,9 @@ def _coefficient(f: _Fields, column_m: float, allow_ozone=False):
         s = spectra.Tabulated(tuple(grid), tuple(spectra.rayleigh_bodhaine99(grid, co2, n)))
     elif kind == "ozone":
         du = f.number("dobson_units", required=True, lo=0.0, hi=5000.0)
+        bins = f.string("bins", default="centre", choices=spectra.BIN_PLACEMENTS)
         peak = du * spectra.DOBSON_UNIT_M2 / column_m if column_m > 0 else 0.0
-        s = spectra.Scaled(spectra.ozone_cross_section(), peak)
+        s = spectra.Scaled(spectra.ozone_cross_section(bins), peak)
     else:
         s = _table(f, "wavelengths_nm", "values_per_m", lo=0.0, hi=1.0)
     f.done()
@@ -273,9 +294,14 @@ def from_dict(data: dict, origin: str = "<dict>") -> Atmosphere:
     solar: spectra.Spectrum
     if sol.has("constant_w_m2_nm"):
         solar = spectra.Constant(sol.number("constant_w_m2_nm", lo=0.0, hi=1e4, lo_open=True))
+    elif sol.has("table"):
+        tf = sol.sub("table")
+        solar = _table(tf, lo=0.0, hi=1e4)
+        tf.done()
     else:
         sol.string("spectrum", required=True, choices=("astm-g173",))
-        solar = spectra.solar_astm_g173()
+        solar = spectra.solar_astm_g173(
+            sol.string("bins", default="centre", choices=spectra.BIN_PLACEMENTS))
     scale = sol.number("scale", default=1.0, lo=0.0, hi=1e4, lo_open=True)
     if scale != 1.0:
         solar = spectra.Scaled(solar, scale)

@@ -15,6 +15,13 @@ Data sources
   2014), averaged over the same bins, in m^2 -- as in Bruneton 2017
   (``kOzoneCrossSection``).
 
+Bin placement (:data:`BIN_PLACEMENTS`): a bin average is the value of a
+piecewise-linear table at one wavelength per bin. ``"centre"`` (default)
+puts it at the bin's centre (start + 5 nm), where the average of a smooth
+spectrum belongs; ``"start"`` puts it at the bin's start, as Bruneton 2017
+does (demo.cc: ``kLambdaMin + i * 10`` nm), so that a table read at 440,
+550 or 680 nm returns that bin's average exactly.
+
 "Seed paper": D. A. R. Lopes, A. Ramires Fernandes, "Atmospheric Scattering -
 State of the Art", Departamento de Informatica, Universidade do Minho (the survey
 whose models Skybake implements; its equations are cited as "seed eq. N").
@@ -167,18 +174,36 @@ class Product:
         return {"type": "product", "a": self.a.spec(), "b": self.b.spec()}
 
 
-def solar_astm_g173() -> Tabulated:
+#: Where a 10 nm bin average is placed: the bin's centre or its start (Bruneton 2017).
+BIN_PLACEMENTS = ("centre", "start")
+
+
+def bin_wavelengths_nm(bins: str = "centre") -> np.ndarray:
+    """Wavelengths (nm) at which the 10 nm bin averages are tabulated.
+
+    ``"centre"``: 365, 375, ... 835 nm; ``"start"``: 360, 370, ... 830 nm
+    (Bruneton 2017, demo.cc ``kLambdaMin + i * 10``).
+    """
+    if bins not in BIN_PLACEMENTS:
+        raise ValueError(f"bins = {bins!r}: must be one of {', '.join(BIN_PLACEMENTS)}")
+    return TABLE_WAVELENGTHS_NM + (5.0 if bins == "centre" else 0.0)
+
+
+def solar_astm_g173(bins: str = "centre") -> Tabulated:
     """ASTM G-173 extraterrestrial spectral irradiance, W m^-2 nm^-1.
 
-    Tabulated at the bin centres (start + 5 nm) so that linear interpolation
-    follows the bin averages; clamped beyond 365/835 nm.
+    The 10 nm bin averages at :func:`bin_wavelengths_nm` ``(bins)``,
+    interpolated linearly and clamped beyond the end bins.
     """
-    return Tabulated(tuple(TABLE_WAVELENGTHS_NM + 5.0), tuple(ASTM_G173_ETR))
+    return Tabulated(tuple(bin_wavelengths_nm(bins)), tuple(ASTM_G173_ETR))
 
 
-def ozone_cross_section() -> Tabulated:
-    """O3 absorption cross-section at 233 K (Bremen IUP), m^2 per molecule."""
-    return Tabulated(tuple(TABLE_WAVELENGTHS_NM + 5.0), tuple(OZONE_CROSS_SECTION_M2))
+def ozone_cross_section(bins: str = "centre") -> Tabulated:
+    """O3 absorption cross-section at 233 K (Bremen IUP), m^2 per molecule.
+
+    The 10 nm bin averages at :func:`bin_wavelengths_nm` ``(bins)``.
+    """
+    return Tabulated(tuple(bin_wavelengths_nm(bins)), tuple(OZONE_CROSS_SECTION_M2))
 
 
 #: Avogadro constant used for the molar density of standard air, mol^-1

@@ -81,6 +81,70 @@ def test_ozone_column_is_300_dobson():
     np.testing.assert_allclose(column_du, 300.0, rtol=1e-6)
 
 
+def _bruneton2017_interpolate(values, wavelength_nm):
+    """demo.cc ``Interpolate``: the table's i-th value at kLambdaMin + i * 10 nm, linear
+    in between, the end values beyond (E. Bruneton, Precomputed Atmospheric Scattering:
+    a New Implementation, 2017, atmosphere/demo/demo.cc)."""
+    wavelengths = [360.0 + 10.0 * i for i in range(len(values))]
+    if wavelength_nm < wavelengths[0]:
+        return values[0]
+    for i in range(len(wavelengths) - 1):
+        if wavelength_nm < wavelengths[i + 1]:
+            u = (wavelength_nm - wavelengths[i]) / (wavelengths[i + 1] - wavelengths[i])
+            return values[i] * (1.0 - u) + values[i + 1] * u
+    return values[-1]
+
+
+def test_bruneton2017_preset_has_2017s_ozone_and_sun():
+    # demo.cc: kMaxOzoneNumberDensity = 300 DU * 2.687e20 m^-2 / 15000 m; absorption =
+    # that density times kOzoneCrossSection read the demo's way at 680, 550, 440 nm.
+    atm = presets.load("earth-bruneton2017")
+    oz = [c for c in atm.constituents if c.name == "ozone"][0]
+    wl = [680.0, 550.0, 440.0]
+    n_max = 300.0 * 2.687e20 / 15000.0
+    want_oz = [n_max * _bruneton2017_interpolate(spectra.OZONE_CROSS_SECTION_M2, w) for w in wl]
+    want_sun = [_bruneton2017_interpolate(spectra.ASTM_G173_ETR, w) for w in wl]
+    np.testing.assert_allclose(oz.absorption(np.array(wl)), want_oz, rtol=1e-12)
+    np.testing.assert_allclose(atm.solar_irradiance(np.array(wl)), want_sun, rtol=1e-12)
+    # the values Bruneton's 2017 documentation quotes, m^-1
+    np.testing.assert_allclose(oz.absorption(np.array(wl)), [6.50e-7, 1.881e-6, 8.5e-8],
+                               rtol=0.01)
+
+
+def test_earth_places_bin_averages_at_bin_centres():
+    atm, b17 = presets.load("earth"), presets.load("earth-bruneton2017")
+    oz = [c for c in atm.constituents if c.name == "ozone"][0]
+    wl = np.array([680.0, 550.0, 440.0])
+    np.testing.assert_allclose(oz.absorption(wl), [7.21e-7, 1.771e-6, 6.52e-8], rtol=0.01)
+    # bin [440, 450) is read at 445 nm
+    assert atm.solar_irradiance(np.array([445.0]))[0] == spectra.ASTM_G173_ETR[8]
+    oz17 = [c for c in b17.constituents if c.name == "ozone"][0]
+    ratio = oz.absorption(wl[:2]) / oz17.absorption(wl[:2])
+    assert 0.05 < abs(ratio[0] - 1.0) < 0.12 and 0.05 < abs(ratio[1] - 1.0) < 0.12
+    # everything else is the same atmosphere
+    for a, b in zip(atm.constituents, b17.constituents, strict=True):
+        assert a.name == b.name and a.density == b.density
+        if a.name != "ozone":
+            assert a.spec() == b.spec()
+    for text in (atm.description, " ".join(atm.sources)):
+        assert "earth-bruneton2017" in text and "centre" in text
+
+
+def test_bin_placement_changes_the_cache_keys():
+    from skybake.core import models
+    from skybake.core.plan import cache_key
+    d = _earth_dict()
+    d["solar"]["bins"] = "start"
+    d["constituents"][2]["absorption"]["bins"] = "start"
+    centre, start = presets.load("earth"), presets.from_dict(d, origin="start.toml")
+    assert start.content_hash() != centre.content_hash()
+    wl = [440.0, 550.0, 680.0]
+    assert cache_key("bruneton08", start.content_hash(), wl, {}) != \
+        cache_key("bruneton08", centre.content_hash(), wl, {})
+    k = [models.get("bruneton08", a, use_cache=False).cache_key(wl) for a in (start, centre)]
+    assert k[0] != k[1]
+
+
 def test_hazy_preset_has_its_turbidity():
     assert presets.load("earth-hazy").turbidity() == pytest.approx(6.0, rel=1e-9)
 
@@ -124,6 +188,9 @@ def _earth_dict():
     (lambda d: d["ground"].update(albedo=2.0), ["ground.albedo", "2"]),
     (lambda d: d["ground"].update(albedo="white"), ["ground.albedo", "number"]),
     (lambda d: d["solar"].update(spectrum="sun"), ["solar.spectrum", "sun"]),
+    (lambda d: d["solar"].update(bins="middle"), ["solar.bins", "middle", "centre, start"]),
+    (lambda d: d["constituents"][2]["absorption"].update(bins="end"),
+     ["constituents[2].absorption.bins", "end"]),
     (lambda d: d.pop("name"), ["name", "required"]),
     (lambda d: d["constituents"][2]["density"].update(peak_km=50), ["peak_km"]),
     (lambda d: d.update(turbidity=0.5), ["turbidity", "0.5"]),
@@ -211,6 +278,34 @@ def test_profiles_closed_forms():
     assert t(np.array([5e3, 25e3, 32.5e3, 45e3])).tolist() == pytest.approx([0, 1, 0.5, 0])
     c = atmosphere.constant_profile(2000.0)
     assert c.column_m(0, 60000) == pytest.approx(2000.0, rel=1e-12)
+
+
+def test_blender_profiles_closed_forms():
+    from profile_closed_forms import log_normal_column_m, stretched_exponential_column_m
+    # Blender 5.0 Multiple Scattering air: exp(-0.07771971 h^1.16364243), h in km
+    s = atmosphere.stretched_exponential_profile(0.07771971, 1.16364243, 1000.0)
+    h_km = np.array([0.0, 1.0, 8.0, 30.0, 99.0])
+    np.testing.assert_allclose(s(h_km * 1e3), np.exp(-0.07771971 * h_km ** 1.16364243),
+                               rtol=1e-12)
+    assert s(s.e_folding_m) == pytest.approx(math.exp(-1.0), rel=1e-12)
+    assert s.scale_height_m is None                  # not a pure exponential
+    for top in (10e3, 100e3):
+        assert s.column_m(0, top) == pytest.approx(stretched_exponential_column_m(s, top),
+                                                   rel=1e-10)
+    # Blender's ozone exp(-(ln h - 3.22261)^2 5.55555555 - ln h), h in km, up to a constant
+    g = atmosphere.log_normal_profile(math.exp(3.22261) * 1e3, math.sqrt(1 / (2 * 5.55555555)))
+    h_km = np.array([5.0, 15.0, 22.0, 25.0, 40.0, 70.0])
+    blender = np.exp(-(np.log(h_km) - 3.22261) ** 2 * 5.55555555 - np.log(h_km))
+    ratio = g(h_km * 1e3) / blender
+    np.testing.assert_allclose(ratio, ratio[0], rtol=1e-6)
+    peak_m = g.median_m * math.exp(-g.sigma ** 2)
+    assert g(peak_m) == pytest.approx(1.0, rel=1e-12) and g(0.0) < 1e-30
+    for top in (40e3, 100e3):
+        assert g.column_m(0, top) == pytest.approx(log_normal_column_m(g, top), rel=1e-9)
+    with pytest.raises(ValueError, match="sigma"):
+        atmosphere.log_normal_profile(25e3, 0.0)
+    with pytest.raises(ValueError, match="exponent"):
+        atmosphere.stretched_exponential_profile(0.1, -1.0)
 
 
 def test_transmittance_into_ground_is_zero_and_vertical_matches():

@@ -2,16 +2,18 @@
 
 Checks Atmosphere.turbidity() / with_turbidity(T) on every preset with
 aerosols, against closed-form optical depths of the density profiles
-(exponential column H (1 - exp(-top/H)), tent column (top - bottom) / 2),
+(exponential column H (1 - exp(-top/H)), tent column (top - bottom) / 2, the
+stretched-exponential and log-normal columns of tests/profile_closed_forms.py),
 and a physical model's vertical transmittance against exp(-(tau_m T + tau_O3)).
 """
 import math
 
 import numpy as np
 import pytest
+from profile_closed_forms import log_normal_column_m, stretched_exponential_column_m
 
 from skybake.core import models, presets
-from skybake.core.atmosphere import DensityProfile
+from skybake.core.atmosphere import DensityProfile, LogNormalProfile, StretchedExponentialProfile
 
 TURBIDITIES = [1.05, 2.0, 3.0, 6.0, 10.0]
 WL = 550.0
@@ -31,6 +33,10 @@ AEROSOL_PRESETS = _aerosol_presets()
 
 def _closed_form_column_m(profile: DensityProfile, top_m: float) -> float:
     """Vertical column of a density profile from 0 to top_m, in m, in closed form."""
+    if isinstance(profile, StretchedExponentialProfile):
+        return stretched_exponential_column_m(profile, top_m)
+    if isinstance(profile, LogNormalProfile):
+        return log_normal_column_m(profile, top_m)
     if profile.scale_height_m:
         H = profile.scale_height_m
         return H * (1.0 - math.exp(-top_m / H))
