@@ -24,7 +24,9 @@ def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
                    help="output directory (default: docs/ of the repository)")
     p.add_argument("--quick", action="store_true", help="3 scenes on one atmosphere")
     p.add_argument("--models", default=None, metavar="A,B",
-                   help="comma-separated models (default: all; the reference always runs)")
+                   help="comma-separated models (default: all; the reference always runs); "
+                        "blender-ms, blender-ss, blender-preetham, blender-hosek: Blender "
+                        "5.0's own Sky Texture, rendered through bpy (skipped without it)")
     p.add_argument("--stability", action="store_true",
                    help="write stability.md (stiff and extreme cases) instead of the report")
     p.add_argument("--directions", type=int, default=640, metavar="N",
@@ -55,18 +57,20 @@ def main(argv: list[str] | argparse.Namespace | None = None) -> int:
     else:
         args = add_arguments(argparse.ArgumentParser(prog="skybake report")).parse_args(argv)
     from ..core import models
-    from .runner import fast_options, run_report
+    from .runner import BLENDER_ROWS, fast_options, row_names, run_report
     from .scenes import direction_set, scenarios
     from .stability import run_stability, stability_markdown
     from .writers import markdown_table, write_file, write_report
     say = None if args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
     names = [n.strip() for n in args.models.split(",") if n.strip()] if args.models else None
     if names:
-        bad = [n for n in names if n not in models.names()]
+        bad = [n for n in names if n not in row_names()]
         if bad:
             raise ValueError(f"--models: unknown model(s) {bad}; available: "
-                             f"{', '.join(models.names())}")
+                             f"{', '.join(row_names())}")
     out = Path(args.out) if args.out else _default_out()
+    if args.stability and names and any(n in BLENDER_ROWS for n in names):
+        raise ValueError(f"--stability runs the models only, not {', '.join(BLENDER_ROWS)}")
     if args.stability:
         res = run_stability(names, progress=say)
         p = out / "stability.md"

@@ -49,8 +49,18 @@ import numpy as np
 from .scenes import WAVELENGTHS_NM, direction_set, scenarios
 from .scoring import error_metrics
 
-__all__ = ["run_report", "Report", "fast_options", "describe_failure", "FAST_OPTIONS",
-           "IMAGE_SIZE", "SMALL_IMAGE_SIZE", "TIMING_SUN_ELEVATION_DEG", "REFERENCE"]
+__all__ = ["run_report", "Report", "fast_options", "describe_failure", "blank_row", "summarise",
+           "row_names", "FAST_OPTIONS", "IMAGE_SIZE", "SMALL_IMAGE_SIZE",
+           "TIMING_SUN_ELEVATION_DEG", "REFERENCE", "BLENDER_ROWS"]
+
+#: Rows of Blender 5.0's own Sky Texture (evaluation/blender_rows.py; need bpy).
+BLENDER_ROWS = ("blender-ms", "blender-ss", "blender-preetham", "blender-hosek")
+
+
+def row_names() -> list[str]:
+    """Every row the report knows: the models, then Blender's Sky Texture types."""
+    from ..core import models
+    return list(models.names()) + list(BLENDER_ROWS)
 
 #: The image whose evaluation is timed (Blender equirect, width x height).
 IMAGE_SIZE = (512, 256)
@@ -164,13 +174,15 @@ def run_report(model_names=None, scenario_list=None, wavelengths_nm=WAVELENGTHS_
                directions=None, model_options=None, image_size=IMAGE_SIZE,
                small_image_size=SMALL_IMAGE_SIZE, image_repeats: int = 3,
                image_budget_s: float = 30.0, full_image_limit_s: float = 20.0,
-               progress=None) -> Report:
+               blender_render_size=None, progress=None) -> Report:
     """Run every model on every scene and compare with the reference.
 
     Parameters
     ----------
-    model_names : models to run (default ``models.names()``); the reference
-        is always run (it is the truth) and reported as a row.
+    model_names : models to run (default ``models.names()`` and
+        :data:`BLENDER_ROWS`); the reference is always run (it is the truth)
+        and reported as a row. The Blender rows need ``bpy``: without it they
+        are skipped and ``meta['blender']`` says why.
     scenario_list : list of :class:`Scenario` (default ``scenarios()``).
     wavelengths_nm, directions : the shared spectral grid and view set
         (defaults :data:`WAVELENGTHS_NM`, :func:`direction_set`).
@@ -181,6 +193,9 @@ def run_report(model_names=None, scenario_list=None, wavelengths_nm=WAVELENGTHS_
         small image's time scaled by the pixel ratio is reported instead.
     image_repeats, image_budget_s : timed calls after the first, and the
         time after which no further call is started (s).
+    blender_render_size : (width, height) of the equirect render that scores
+        each scene of a Blender row (default
+        :data:`skybake.evaluation.blender_rows.RENDER_SIZE`).
     progress : callable(str) for one-line progress messages, or None.
     """
     from ..core import models
@@ -196,10 +211,21 @@ def run_report(model_names=None, scenario_list=None, wavelengths_nm=WAVELENGTHS_
     available = models.names()
     if REFERENCE not in available:
         raise ValueError("the reference model (core/models/reference.py) is missing")
-    names = list(model_names or available)
-    unknown = [n for n in names if n not in available]
+    names = list(model_names or (available + list(BLENDER_ROWS)))
+    unknown = [n for n in names if n not in available and n not in BLENDER_ROWS]
     if unknown:
-        raise ValueError(f"unknown model(s) {unknown}; available: {', '.join(available)}")
+        raise ValueError(f"unknown model(s) {unknown}; available: "
+                         f"{', '.join(available + list(BLENDER_ROWS))}")
+    blender = [n for n in names if n in BLENDER_ROWS]
+    names = [n for n in names if n not in BLENDER_ROWS]
+    blender_note = ""
+    if blender:
+        from .blender_sky import bpy_unavailable
+        why = bpy_unavailable()
+        if why:
+            blender_note = f"rows {', '.join(blender)} skipped: {why}"
+            say(blender_note)
+            blender = []
     if REFERENCE in names:
         names.remove(REFERENCE)
     names.append(REFERENCE)
@@ -285,13 +311,7 @@ def run_report(model_names=None, scenario_list=None, wavelengths_nm=WAVELENGTHS_
         # -- errors on every scene
         for sc in scs:
             key = sc.atmosphere_key
-            row = {"model": name, "scenario": sc.name, "varies": sc.varies, "preset": sc.preset,
-                   "turbidity": "" if sc.turbidity is None else sc.turbidity,
-                   "albedo": "" if sc.albedo is None else sc.albedo, "altitude_m": sc.altitude_m,
-                   "sun_elevation_deg": sc.sun_elevation_deg, "status": "ok", "message": "",
-                   "spectral_rms_pct": math.nan, "luminance_rms_pct": math.nan,
-                   "max_rel_pct": math.nan, "mean_de2000": math.nan, "eval_s": math.nan,
-                   "precompute_s": math.nan, "precompute_cold": key in cold_keys}
+            row = blank_row(name, sc, key in cold_keys)
             try:
                 if sc.name in done:
                     L, row["eval_s"], row["precompute_s"] = done[sc.name]
@@ -311,17 +331,16 @@ def run_report(model_names=None, scenario_list=None, wavelengths_nm=WAVELENGTHS_
             except Exception as e:  # noqa: BLE001 - one row per scene, the report goes on
                 row["status"], row["message"] = describe_failure(e)
             rows.append(row)
-        mine = [r for r in rows if r["model"] == name]
-        ok = [r for r in mine if r["status"] == "ok"]
-        s["answered"], s["scenes"] = len(ok), len(mine)
-        for k in ("spectral_rms_pct", "luminance_rms_pct", "mean_de2000"):
-            s[k] = float(np.mean([r[k] for r in ok])) if ok else math.nan
-        s["max_rel_pct"] = float(np.max([r["max_rel_pct"] for r in ok])) if ok else math.nan
-        s["refuses"] = [(r["scenario"], r["message"]) for r in mine if r["status"] != "ok"]
-        summary.append(s)
-        say(f"{name}: {len(ok)}/{len(mine)} scenes, luminance RMS "
-            f"{s['luminance_rms_pct']:.3g} %, image {s['image_s']:.3g} s")
+        summary.append(summarise(s, [r for r in rows if r["model"] == name], say))
 
+    if blender:
+        from .blender_rows import RENDER_SIZE, run_blender_rows
+        b_rows, b_summary = run_blender_rows(
+            blender, scs, dirs, truth, wl, reference_options=opts,
+            image_size=image_size, render_size=blender_render_size or RENDER_SIZE,
+            image_repeats=image_repeats, image_budget_s=image_budget_s, progress=say)
+        rows += b_rows
+        summary[-1:-1] = b_summary                   # before the reference's row
     meta = {"date": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC"),
             "machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
             "cpus": os.cpu_count(), "python": platform.python_version(),
@@ -329,10 +348,36 @@ def run_report(model_names=None, scenario_list=None, wavelengths_nm=WAVELENGTHS_
             "directions": int(dirs.shape[0]), "wavelengths_nm": [float(w) for w in wl],
             "image_size": list(image_size), "small_image_size": list(small_image_size),
             "full_image_limit_s": full_image_limit_s,
-            "timing_scenario": timing_sc.name,
+            "timing_scenario": timing_sc.name, "blender": blender_note,
             "model_options": {k: _plain(v) for k, v in opts.items()},
             "run_s": time.perf_counter() - t_run}
     return Report(rows=rows, summary=summary, scenarios=scs, meta=meta)
+
+
+def blank_row(name: str, sc, cold: bool) -> dict:
+    """One report row (model ``name``, scene ``sc``) before it is scored: status ok, NaNs."""
+    return {"model": name, "scenario": sc.name, "varies": sc.varies, "preset": sc.preset,
+            "turbidity": "" if sc.turbidity is None else sc.turbidity,
+            "albedo": "" if sc.albedo is None else sc.albedo, "altitude_m": sc.altitude_m,
+            "sun_elevation_deg": sc.sun_elevation_deg, "status": "ok", "message": "",
+            "spectral_rms_pct": math.nan, "luminance_rms_pct": math.nan,
+            "max_rel_pct": math.nan, "mean_de2000": math.nan, "eval_s": math.nan,
+            "precompute_s": math.nan, "precompute_cold": cold}
+
+
+def summarise(s: dict, mine: list, say=None) -> dict:
+    """Fill summary ``s`` of one model from its scene rows ``mine`` (the means over the
+    scenes it answers, max % the maximum, the refusals); returns ``s``."""
+    ok = [r for r in mine if r["status"] == "ok"]
+    s["answered"], s["scenes"] = len(ok), len(mine)
+    for k in ("spectral_rms_pct", "luminance_rms_pct", "mean_de2000"):
+        s[k] = float(np.mean([r[k] for r in ok])) if ok else math.nan
+    s["max_rel_pct"] = float(np.max([r["max_rel_pct"] for r in ok])) if ok else math.nan
+    s["refuses"] = [(r["scenario"], r["message"]) for r in mine if r["status"] != "ok"]
+    if say:
+        say(f"{s['model']}: {len(ok)}/{len(mine)} scenes, luminance RMS "
+            f"{s['luminance_rms_pct']:.3g} %, image {s['image_s']:.3g} s")
+    return s
 
 
 def _load_average():

@@ -27,7 +27,7 @@ import math
 
 import numpy as np
 
-__all__ = ["error_metrics", "pareto_front", "LUMINANCE_FLOOR_FRACTION"]
+__all__ = ["error_metrics", "xyz_error_metrics", "pareto_front", "LUMINANCE_FLOOR_FRACTION"]
 
 #: Guard of the max relative luminance error: fraction of the scene's mean Y_ref.
 LUMINANCE_FLOOR_FRACTION = 0.01
@@ -52,14 +52,40 @@ def error_metrics(L, L_ref, wavelengths_nm,
         return nan
     Y = colour.luminance_cd_m2(L, wavelengths_nm)
     Yr = colour.luminance_cd_m2(R, wavelengths_nm)
-    out = {"spectral_rms_pct": 100.0 * float(np.sqrt(np.sum((L - R) ** 2) / np.sum(R * R))),
-           "luminance_rms_pct": 100.0 * float(np.sqrt(np.sum((Y - Yr) ** 2) / np.sum(Yr * Yr)))}
+    out = {"spectral_rms_pct": 100.0 * float(np.sqrt(np.sum((L - R) ** 2) / np.sum(R * R)))}
+    xyz = (lambda: colour.spectral_to_xyz(L, wavelengths_nm),
+           lambda: colour.spectral_to_xyz(R, wavelengths_nm))
+    out.update(_tristimulus_errors(Y, Yr, *xyz, floor_fraction))
+    return out
+
+
+def xyz_error_metrics(xyz, xyz_ref, floor_fraction: float = LUMINANCE_FLOOR_FRACTION) -> dict:
+    """Error of absolute CIE XYZ ``xyz`` (N, 3; Y in cd/m^2) against ``xyz_ref``: the
+    measures of :func:`error_metrics` that need no spectrum (luminance RMS, max %,
+    mean Delta E 2000); ``spectral_rms_pct`` is NaN. For outputs that are colours,
+    not spectra (Blender's own Sky Texture)."""
+    a = np.asarray(xyz, dtype=np.float64)
+    b = np.asarray(xyz_ref, dtype=np.float64)
+    if a.shape != b.shape or a.ndim != 2 or a.shape[1] != 3:
+        raise ValueError(f"XYZ shapes must be equal and (N, 3): {a.shape} vs reference {b.shape}")
+    out = {"spectral_rms_pct": math.nan, "luminance_rms_pct": math.nan,
+           "max_rel_pct": math.nan, "mean_de2000": math.nan}
+    if not np.all(np.isfinite(a)) or not np.any(b[:, 1] > 0):
+        return out
+    out.update(_tristimulus_errors(a[:, 1], b[:, 1], lambda: a, lambda: b, floor_fraction))
+    return out
+
+
+def _tristimulus_errors(Y, Yr, xyz, xyz_ref, floor_fraction) -> dict:
+    """Luminance RMS %, max % and mean Delta E 2000 (module docstring); ``xyz`` and
+    ``xyz_ref`` are callables returning the XYZ, called only when a white exists."""
+    from ..core import colour
+    out = {"luminance_rms_pct": 100.0 * float(np.sqrt(np.sum((Y - Yr) ** 2) / np.sum(Yr * Yr)))}
     floor = floor_fraction * float(np.mean(np.abs(Yr)))
     out["max_rel_pct"] = 100.0 * float(np.max(np.abs(Y - Yr) / np.maximum(Yr, floor)))
     white = float(np.max(Yr))
     if white > 0:
-        xa = colour.spectral_to_xyz(L, wavelengths_nm)
-        xb = colour.spectral_to_xyz(R, wavelengths_nm)
+        xa, xb = xyz(), xyz_ref()
         de = colour.delta_e_2000(xa, xb, white_Y=white)
         # identical colours differ by 0 by definition (CIEDE2000's hue terms leave ~1e-16)
         de = np.where(np.all(xa == xb, axis=-1), 0.0, de)
@@ -67,7 +93,6 @@ def error_metrics(L, L_ref, wavelengths_nm,
     else:
         out["mean_de2000"] = math.nan
     return out
-
 
 
 def pareto_front(points) -> list[int]:

@@ -140,7 +140,7 @@ scattering plus successive orders to convergence) on the same scenes.
   directly comparable (see the per-scene table).
 * refuses: scenes the model refuses (`UnsupportedCase`) or fails on, with the
   first message; every message is in report.csv.
-
+{_blender_note(report)}
 ![error vs time]({plot_name})
 
 Luminance RMS error against image time (log-log); the red staircase is the
@@ -167,6 +167,18 @@ Sun azimuth 0 (north).
 
 Model options: {m['model_options'] or 'defaults for every model'}.
 """
+
+
+def _blender_note(report: Report) -> str:
+    """The report.md bullet on Blender's own Sky Texture rows (or why they are missing)."""
+    if any(s["model"].startswith("blender-") for s in report.summary):
+        return ("* `blender-*`: Blender 5.0's own Sky Texture (Multiple Scattering, Single\n"
+                "  Scattering, Preetham, Hosek-Wilkie) rendered through bpy; scored on CIE XYZ\n"
+                "  (Blender writes colours, so no spectral RMS), the physical types against the\n"
+                "  reference on Blender's own atmosphere (presets blender-multiple-scattering,\n"
+                "  blender-single-scattering); image: one whole bpy render; docs/blender_sky.md\n")
+    note = report.meta.get("blender", "")
+    return f"* Blender's Sky Texture: {note}.\n" if note else ""
 
 
 def write_file(path: str | os.PathLike, data: bytes) -> str:

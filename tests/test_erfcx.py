@@ -1,8 +1,9 @@
 """core.models.oneil05.erfcx: Weideman's (1994) rational series against scipy.
 
 O'Neil's Chapman function evaluates erfcx(mu sqrt(x / 2)) with mu in [0, 1]
-and x = r / H: the shipped presets (H >= 1.2 km, r up to the planet radius
-plus the model's 1e8 m altitude limit) need y in [0, ~215]; a user preset may
+and x = r / H: the shipped presets (H >= 0.73 km, the aerosol of
+blender-multiple-scattering; r up to the planet radius plus the model's 1e8 m
+altitude limit) need y in [0, ~270]; a user preset may
 use any scale height, so every y >= 0 is tested, up to 1e300.
 Stated bound: relative error <= 2e-15 (about 9 units in the last place).
 """
@@ -32,7 +33,7 @@ def _model_range() -> float:
 
 def test_erfcx_matches_scipy_over_the_models_range():
     ymax = _model_range()
-    assert 200.0 < ymax < 250.0
+    assert 250.0 < ymax < 300.0
     y = np.concatenate([np.linspace(0.0, ymax, 2_000_001), [0.0, 1e-300, 5e-324]])
     rel = np.abs(oneil05.erfcx(y) / scipy_special.erfcx(y) - 1.0)
     assert rel.max() <= REL_BOUND, (rel.max(), y[np.argmax(rel)])
