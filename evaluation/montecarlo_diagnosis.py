@@ -133,7 +133,10 @@ def error_stats(L, ref, ref_se, scale=None) -> dict:
     with np.errstate(divide="ignore", invalid="ignore"):
         e = np.where(den > 0, (L - ref) / den, 0.0) * 100.0
         se = np.where(den > 0, ref_se / den, 0.0) * 100.0
-    out = {"mean_wl": e.mean(axis=0), "rms": float(np.sqrt(np.mean(e ** 2))),
+    rms, noise = float(np.sqrt(np.mean(e ** 2))), float(np.sqrt(np.mean(se ** 2)))
+    out = {"mean_wl": e.mean(axis=0), "rms": rms,
+           # the RMS the Monte Carlo noise alone would give, and the RMS beyond it
+           "rms_noise": noise, "rms_beyond_noise": float(np.sqrt(max(rms ** 2 - noise ** 2, 0.0))),
            "mean": float(e.mean()), "se_mean": float(np.sqrt(np.sum(se ** 2)) / se.size),
            "mean_band": [float(e[m].mean()) for m in band_masks()]}
     return out
@@ -146,11 +149,12 @@ def _fmt(x):
 def stats_row(label: str, st: dict) -> str:
     return (f"| {label} | " + " / ".join(_fmt(v) for v in st["mean_wl"]) + " | "
             + " / ".join(_fmt(v) for v in st["mean_band"]) + f" | {st['rms']:.2f} | "
-            f"{st['se_mean']:.2f} |")
+            f"{st['rms_beyond_noise']:.2f} | {st['se_mean']:.2f} |")
 
 
 HEADER = ("| {first} | mean 440 / 550 / 680 nm (%) | mean by view zenith 0-30 / 30-60 / 60-80 / "
-          "80-88 deg (%) | RMS (%) | MC s.e. of mean (%) |\n|---|---|---|---|---|")
+          "80-88 deg (%) | RMS (%) | RMS beyond MC noise (%) | MC s.e. of mean (%) |\n"
+          "|---|---|---|---|---|---|")
 
 
 def _engines(atm, which=("bruneton08", "reference"), **bru_opts):

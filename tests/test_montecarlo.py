@@ -387,5 +387,9 @@ def test_diagnosis_directions_bands_and_error_measures():
     np.testing.assert_allclose(st["mean_band"], 1.0)
     assert st["rms"] == pytest.approx(1.0)
     assert st["se_mean"] == pytest.approx(0.1 / np.sqrt(ref.size))
+    assert st["rms_noise"] == pytest.approx(0.1)       # 0.1 % standard error everywhere
+    assert st["rms_beyond_noise"] == pytest.approx(np.sqrt(1.0 - 0.01))
+    pure_noise = D.error_stats(ref * 1.001, ref, 0.002 * ref)   # within the noise
+    assert pure_noise["rms_beyond_noise"] == 0.0
     with pytest.raises(ValueError, match="study 'nope'"):
         D.run_study("nope", ["earth"])

@@ -38,12 +38,20 @@ Departures from 2017, and what each is for:
    phase function integrates to 1, instead of 2017's 16 x 32 samples per
    texel; it turns the costliest step into BLAS work.
 4. **Orders >= 2 on their own grid with "angle" mappings** (``Grid``): by
-   default 16 x 64 x 24 x 8 (16 x 96 x 40 x 24 in haze) with mu, mu_s and
-   nu mapped by angle, resolving the zenith seen from the ground (2017: one
-   cell for zenith angles 0-39 deg), a high sun (one cell for 40-90 deg)
-   and the sun's surroundings (uniform nu: one cell for 0-30 deg). On the
-   same grid size this took the earth-hazy sky from 4.5-12 % to 0.3-2.4 %
-   RMS of the reference (docs/bruneton_accuracy.md).
+   default 16 x 64 x 32 x 8 (16 x 96 x 40 x 24 in haze) with mu and nu
+   mapped by angle, resolving the zenith seen from the ground (2017: one
+   cell for zenith angles 0-39 deg) and the sun's surroundings (uniform nu:
+   one cell for 0-30 deg), and mu_s on the "twilight" mapping (uniform in
+   sun elevation from -12 to 3 deg, coarser towards the zenith sun and the
+   night). On the same grid size the angle mappings took the earth-hazy sky
+   from 4.5-12 % to 0.3-2.4 % RMS of the reference (docs/bruneton_accuracy.md).
+   Between mu_s nodes orders >= 2 are interpolated geometrically in the
+   gather (``multiple._geometric_blend``) and by a cubic in log radiance in
+   the lookup (``tables.interp_mu_s``); the density quadrature splits its
+   polar and azimuth nodes where the horizon crosses it
+   (``multiple.horizon_split_polar``, ``horizon_split_azimuths``). Against
+   the Monte Carlo reference this removed a +0.5 % bias with a high sun and
+   a -0.6 % one at 2-5 deg, and most of the twilight excess (docs/reference.md).
 5. **J per phase group, sigma at each sample's altitude**
    (``multiple.gather_weights``): J is stored without the group's scattering
    coefficient, which is applied at each ray sample's own altitude when J is

@@ -36,7 +36,7 @@ MU_MAPS = ("2017", "angle")
 #: View-sun angle mappings of ``Grid`` (see ``Grid.nu_nodes``).
 NU_MAPS = ("2017", "angle")
 #: Sun-zenith mappings of ``Grid`` (see ``Grid.mu_s_nodes``).
-MU_S_MAPS = ("2017", "angle")
+MU_S_MAPS = ("2017", "angle", "twilight")
 
 #: Linear share of the "angle" mu_s mapping (``Grid.mu_s_nodes``).
 MU_S_ANGLE_C = 0.2
@@ -219,6 +219,45 @@ def _mus_y_of(e_deg):
     return np.sign(e_deg) * y
 
 
+#: "twilight" mu_s map: uniform cells of sun elevation over this band (deg), growing
+#: linearly with the distance from it outside (growth lengths in deg, above and below).
+TWILIGHT_BAND = (-12.0, 3.0)
+TWILIGHT_GROWTH = (10.0, 3.0)
+
+
+def _twilight_x(e, d0=1.0):
+    """Continuous index coordinate (up to an offset) of sun elevation ``e`` (deg) for
+    the base cell size ``d0`` (deg): x' = 1 / cell size(e)."""
+    lo, hi = TWILIGHT_BAND
+    a, b = TWILIGHT_GROWTH
+    e = np.asarray(e, dtype=np.float64)
+    mid = np.clip(e, lo, hi) - lo
+    up = a * np.log1p(np.maximum(e - hi, 0.0) / a)
+    down = b * np.log1p(np.maximum(lo - e, 0.0) / b)
+    return (mid + up - down) / d0
+
+
+def _twilight_d0(e_min, n):
+    return float(_twilight_x(90.0) - _twilight_x(e_min)) / (n - 1)
+
+
+def twilight_index(e, e_min, n):
+    """Node index (0..n-1) of sun elevation ``e`` (deg): ``n`` nodes from ``e_min`` to 90."""
+    d0 = _twilight_d0(e_min, n)
+    return _twilight_x(e, d0) - _twilight_x(e_min, d0)
+
+
+def twilight_elevation(i, e_min, n):
+    """Inverse of ``twilight_index``: sun elevation (deg) at node index ``i``."""
+    lo, hi = TWILIGHT_BAND
+    a, b = TWILIGHT_GROWTH
+    d0 = _twilight_d0(e_min, n)
+    x = np.asarray(i, dtype=np.float64) * d0 + float(_twilight_x(e_min))   # d0 = 1 units
+    span = hi - lo
+    return np.where(x < 0, lo - b * np.expm1(-x / b),
+                    np.where(x > span, hi + a * np.expm1((x - span) / a), lo + x))
+
+
 # -- nu ----------------------------------------------------------------------------
 
 def nu_unit(nu: npt.ArrayLike) -> np.ndarray:
@@ -388,6 +427,12 @@ class Grid:
         return float(_mus_y_of(np.degrees(np.arcsin(np.clip(self.mu_s_min, -1.0, 1.0)))))
 
     def mu_s_nodes(self) -> np.ndarray:
+        if self.mu_s_map == "twilight":
+            e0 = np.degrees(np.arcsin(np.clip(self.mu_s_min, -1.0, 1.0)))
+            nodes = np.sin(np.radians(twilight_elevation(np.arange(self.n_mu_s), e0,
+                                                         self.n_mu_s)))
+            nodes[-1] = 1.0
+            return nodes
         if self.mu_s_map == "angle":
             y = np.linspace(self._mus_y(), 1.0, self.n_mu_s)
             c = MU_S_ANGLE_C
@@ -399,6 +444,10 @@ class Grid:
         return mu_s_of_unit(np.linspace(0.0, 1.0, self.n_mu_s), A, self.bottom, self.top)
 
     def mu_s_index(self, mu_s: np.ndarray | float) -> np.ndarray:
+        if self.mu_s_map == "twilight":
+            e0 = np.degrees(np.arcsin(np.clip(self.mu_s_min, -1.0, 1.0)))
+            e = np.degrees(np.arcsin(np.clip(mu_s, -1.0, 1.0)))
+            return np.clip(twilight_index(e, e0, self.n_mu_s), 0.0, self.n_mu_s - 1)
         if self.mu_s_map == "angle":
             y = _mus_y_of(np.degrees(np.arcsin(np.clip(mu_s, -1.0, 1.0))))
             y0 = self._mus_y()

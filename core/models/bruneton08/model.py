@@ -34,24 +34,27 @@ DEFAULT_OPTIONS: dict[str, Any] = {
     # horizon; 4 fixed orders left earth-hazy 1-3 % low.
     "settings": TableSettings(max_orders=16, order_tolerance=1e-3),
     # Orders >= 2 on a coarser grid than single scattering, on the "angle"
-    # mappings of mu, mu_s and nu (mappings.Grid), which resolve high view
-    # and sun elevations and the sun's surroundings; 32 polar nodes in the
-    # scattering-density quadrature (24 left orders >= 2 3 % off with a high sun:
-    # benchmarks/multiple_scattering_study.py --preset earth).
+    # mappings of mu and nu (mappings.Grid), which resolve high view elevations
+    # and the sun's surroundings, and the "twilight" mapping of mu_s (1.4 deg
+    # cells from -12 to 3 deg, growing above and below), where the sky falls by
+    # orders of magnitude as the sun sets; 32 polar nodes in the
+    # scattering-density quadrature, split where the horizon crosses it
+    # (multiple.horizon_split_polar / _azimuths); against the Monte Carlo
+    # reference within 0.1 % mean with the sun at 2-90 deg (docs/reference.md).
     # Orders >= 2 at 7 of the wavelengths, the rest fitted (``spectral``): 1.9x
     # faster for earth at 12 wavelengths, the full radiance within 0.03-0.13 %
     # (earth) and 0.001-0.4 % (earth-hazy) of all 12 computed, sun 90 to -8 deg.
-    "multiple_settings": TableSettings(n_r=16, n_mu=64, n_mu_s=24, n_nu=8, max_orders=16,
+    "multiple_settings": TableSettings(n_r=16, n_mu=64, n_mu_s=32, n_nu=8, max_orders=16,
                                        order_tolerance=1e-3, ray_samples=16, density_theta=32,
                                        density_phi=12, mu_map="angle", nu_map="angle",
-                                       mu_s_map="angle", multiple_wavelengths=7),
+                                       mu_s_map="twilight", multiple_wavelengths=7),
     # Haze (turbidity >= HAZE_TURBIDITY) puts half the sky into orders >= 2, and
     # their aerosol lobe around the sun needs more mu, mu_s and nu nodes
     # (docs/bruneton_accuracy.md has the grid study).
     "haze_multiple_settings": TableSettings(n_r=16, n_mu=96, n_mu_s=40, n_nu=24, max_orders=16,
                                             order_tolerance=1e-3, ray_samples=16, density_theta=32,
                                             density_phi=12, mu_map="angle", nu_map="angle",
-                                            mu_s_map="angle", multiple_wavelengths=7),
+                                            mu_s_map="twilight", multiple_wavelengths=7),
     "altitude_slice": False,
     "use_cache": True,
     "cache_dir": None,
@@ -100,11 +103,11 @@ class Bruneton08(SkyModel):
 
     Options: ``settings`` (TableSettings or dict) for the single-scattering
     table; ``multiple_settings`` for orders >= 2 (``"same"`` for the full
-    4-D grid at every order, as in 2017; default: a 16 x 64 x 24 x 8 grid, or
+    4-D grid at every order, as in 2017; default: a 16 x 64 x 32 x 8 grid, or
     16 x 96 x 40 x 24 from turbidity ``HAZE_TURBIDITY`` up, on the "angle"
-    mappings); ``altitude_slice`` (precompute the single-scattering table
-    only at the altitudes asked for); ``use_cache``,
-    ``cache_dir``; ``exact_camera_slice`` (default True: with full tables,
+    mappings of mu and nu and the "twilight" mapping of mu_s);
+    ``altitude_slice`` (precompute the single-scattering table only at the
+    altitudes asked for); ``use_cache``, ``cache_dir``; ``exact_camera_slice`` (default True: with full tables,
     compute the single-scattering slice at the camera's exact altitude rather
     than interpolating between r nodes, see ``camera_single``).
     """

@@ -54,18 +54,19 @@ class DensityOperator:
 
     def __init__(self, mu_t: np.ndarray, nu_t: np.ndarray, mu_s: float,
                  phases: Sequence[PhaseFunction], n_theta: int, n_phi: int, peak_g: float) -> None:
-        ct, wt = phase_mod.gauss_legendre_peaked(peak_g, n_theta)
+        sin_s0 = np.sqrt(max(1 - mu_s * mu_s, 0.0))
+        ct, wt = horizon_split_polar(peak_g, n_theta, sin_s0)
         st = np.sqrt(np.maximum(1 - ct * ct, 0))
-        ph = (np.arange(n_phi) + 0.5) * np.pi / n_phi
         sin_s = np.sqrt(max(1 - mu_s * mu_s, 0.0))
+        ph, wph = horizon_split_azimuths(ct, st, mu_s, sin_s, n_phi)        # (T, P) each
         sun = np.array([sin_s, 0.0, mu_s])
         e1 = np.array([mu_s, 0.0, -sin_s])
         e2 = np.array([0.0, 1.0, 0.0])
-        dirs = (ct[:, None, None] * sun + (st[:, None] * np.cos(ph)[None, :])[..., None] * e1 +
-                (st[:, None] * np.sin(ph)[None, :])[..., None] * e2).reshape(-1, 3)
+        dirs = (ct[:, None, None] * sun + (st[:, None] * np.cos(ph))[..., None] * e1 +
+                (st[:, None] * np.sin(ph))[..., None] * e2).reshape(-1, 3)
         self.src_mu = np.clip(dirs[:, 2], -1, 1)
         self.src_nu = np.clip(dirs @ sun, -1, 1)
-        self.src_w = (wt[:, None] * (2.0 * np.pi / n_phi) * np.ones(n_phi)[None, :]).reshape(-1)
+        self.src_w = (wt[:, None] * 2.0 * wph).reshape(-1)
         mu_t = np.asarray(mu_t, float)
         nu_t = np.asarray(nu_t, float)
         sin_t = np.sqrt(np.maximum(1 - mu_t ** 2, 0))
@@ -86,6 +87,73 @@ class DensityOperator:
             k /= np.maximum(rs, 1e-300)
             self.K.append(k.astype(np.float32))     # J is float32: so is its product
         self.up_w = np.where(self.src_mu > 0, self.src_mu, 0.0) * self.src_w
+
+
+def _peaked_on(a: float, g: float, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss-Legendre nodes on cos(angle) in [a, 1], dense towards 1 with the width
+    (1 - g)^2 of a forward peak (``phase.gauss_legendre_peaked`` on [-1, 1])."""
+    x, w = np.polynomial.legendre.leggauss(n)
+    eps = max((1.0 - g) ** 2, 1e-12)
+    lo, hi = np.log(eps), np.log(1.0 - a + eps)
+    s = lo + (hi - lo) * 0.5 * (x + 1.0)
+    return 1.0 - (np.exp(s) - eps), w * np.exp(s) * (hi - lo) * 0.5
+
+
+def horizon_split_polar(g: float, n: int, sin_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Polar nodes cos(angle to the sun) on [-1, 1] and weights (sum 2), in pieces
+    split at +-sin(sun zenith): the horizon's directions lie in that band (and on
+    its middle for the sun overhead), so the steep sky-to-ground change sits on a
+    piece boundary with nodes dense on both sides of it. The piece that holds
+    the sun is graded towards it for a forward-peaked phase function (g >= 0.5)."""
+    br = [-1.0]
+    for b in (-sin_s, sin_s, 1.0):
+        if b - br[-1] > 1e-6:
+            br.append(b)
+    br[-1] = 1.0
+    lens = np.diff(br)
+    k = len(lens)
+    if n < 2 * k:
+        return phase_mod.gauss_legendre_peaked(g, n)
+    cnt = np.maximum(2, np.round(n * lens / 2.0).astype(int))
+    cnt[int(np.argmax(cnt))] += n - int(cnt.sum())
+    xs, ws = [], []
+    for (a, b), m in zip(zip(br[:-1], br[1:], strict=True), cnt, strict=True):
+        if b >= 1.0 and g >= 0.5:
+            x, w = _peaked_on(a, g, int(m))
+        else:
+            x, w = np.polynomial.legendre.leggauss(int(m))
+            x, w = a + (b - a) * 0.5 * (x + 1.0), w * (b - a) * 0.5
+        xs.append(x)
+        ws.append(w)
+    return np.concatenate(xs), np.concatenate(ws)
+
+
+def horizon_split_azimuths(ct: np.ndarray, st: np.ndarray, mu_s: float, sin_s: float,
+                           n_phi: int) -> tuple[np.ndarray, np.ndarray]:
+    """Azimuths (T, P) around the sun on [0, pi] and their weights (sum pi per ring).
+
+    A ring at angle acos(ct) from the sun crosses the horizon at the azimuth
+    where ct mu_s = st sin_s cos(phi). The radiance changes abruptly there (sky
+    to ground, and the sky brightens towards the horizon), so each ring that
+    crosses gets Gauss-Legendre nodes on each side of its crossing (dense on
+    both sides of it); the others uniform midpoints.
+    """
+    T = ct.size
+    ph = np.tile((np.arange(n_phi) + 0.5) * np.pi / n_phi, (T, 1))
+    w = np.full((T, n_phi), np.pi / n_phi)
+    if n_phi < 4:
+        return ph, w
+    den = st * sin_s
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c = np.where(den > 1e-12, ct * mu_s / np.where(den > 1e-12, den, 1.0), 2.0)
+    for i in np.flatnonzero(np.abs(c) < 1.0 - 1e-9):
+        a = float(np.arccos(c[i]))
+        n1 = int(np.clip(round(n_phi * a / np.pi), 2, n_phi - 2))
+        x1, w1 = np.polynomial.legendre.leggauss(n1)
+        x2, w2 = np.polynomial.legendre.leggauss(n_phi - n1)
+        ph[i] = np.concatenate([0.5 * a * (x1 + 1), a + 0.5 * (np.pi - a) * (x2 + 1)])
+        w[i] = np.concatenate([0.5 * a * w1, 0.5 * (np.pi - a) * w2])
+    return ph, w
 
 
 def density_operators(mu_j: np.ndarray, grid: Grid, phases: Sequence[PhaseFunction], n_theta: int,
@@ -194,6 +262,24 @@ def gather_weights(atm: Atmosphere, sca: np.ndarray, group_idx: Sequence[Sequenc
     rho_s = atm.densities(ri - atm.bottom_radius_m)                       # (C, R, MU, S)
     return np.concatenate([tview * np.einsum("crms,cw->rmsw", rho_s[idx], sca[idx])
                            for idx in group_idx], axis=-1).astype(np.float32)
+
+
+def _geometric_blend(lo: np.ndarray, hi: np.ndarray, f: np.ndarray) -> None:
+    """J between two mu_s nodes into ``lo``, in place: lo (hi / lo)^f where both are
+    positive, as ``tables.blend_mu_s`` (the sky falls exponentially with the sun
+    below the horizon, where a linear blend overestimates J by up to a factor of
+    several between nodes; docs/bruneton_accuracy.md), linear elsewhere."""
+    pos = (lo > 0) & (hi > 0)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        g = np.divide(hi, lo, out=np.ones_like(lo), where=pos)
+        np.log(g, out=g)
+        g *= f
+        np.exp(g, out=g)
+        g *= lo
+    hi -= lo
+    hi *= f
+    hi += lo
+    np.copyto(lo, np.where(pos, g, hi))
 
 
 #: Gather each run of nu nodes clamped to one value once (see ``GatherPlan.slice``).
@@ -321,9 +407,7 @@ def gather(J: np.ndarray, plan: GatherPlan, tview: np.ndarray, dt: npt.DTypeLike
             U = local.shape[1]
             lo = np.take(slab, local.reshape(-1), axis=0)
             hi = np.take(slab, local.reshape(-1) + NU_, axis=0)
-            hi -= lo
-            hi *= f_s.reshape(-1, 1)
-            lo += hi
+            _geometric_blend(lo, hi, f_s.reshape(-1, 1))
             lo = lo.reshape(S_, U, W)
             lo *= tv[m][:, None, :]
             row = lo.sum(axis=0)

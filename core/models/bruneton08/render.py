@@ -23,7 +23,7 @@ import numpy as np
 from ...geometry import distance_to_bottom, enter_atmosphere, intersects_ground
 from .irradiance import direct_irradiance, sun_and_sky_irradiance_table
 from .mappings import lerp_index, nu_range
-from .tables import Tables, blend_mu_s
+from .tables import Tables, interp_mu_s
 from .transmittance import transmittance_to_ground
 
 if TYPE_CHECKING:
@@ -290,9 +290,11 @@ def render_sliced(atm: Atmosphere, tab: Tables, view_dirs: np.ndarray, sun_dir: 
     if tab.multiple is not None:
         mr_w = _slice_weights(mg.r_index(np.asarray(r0)), mg.n_r)
         ms_w = _slice_weights(mg.mu_s_index(np.asarray(mu_s)), mg.n_mu_s)
-        if len(ms_w) == 2:      # geometric in mu_s, as Tables.multiple_scattering
-            sl = blend_mu_s(_sliced_table(tab.multiple, mr_w, [(ms_w[0][0], 1.0)]),
-                            _sliced_table(tab.multiple, mr_w, [(ms_w[1][0], 1.0)]), ms_w[1][1])
+        if len(ms_w) == 2:      # as Tables.multiple_scattering
+            k, n_s = ms_w[0][0], mg.n_mu_s
+            sl = interp_mu_s([_sliced_table(tab.multiple, mr_w, [(min(max(k + d, 0), n_s - 1),
+                                                                  1.0)])
+                              for d in (-1, 0, 1, 2)], ms_w[1][1], 1 <= k <= n_s - 3)
         else:
             sl = _sliced_table(tab.multiple, mr_w, ms_w)
         multi_flat = np.ascontiguousarray((sl @ P).reshape(-1, K), dtype=dt)

@@ -10,7 +10,7 @@ solar irradiance (E_sun = 1), lengths in m.
 """
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -26,7 +26,7 @@ if TYPE_CHECKING:
     from ...atmosphere import Atmosphere
 
 #: Part of every table cache key: bump when a change alters table values.
-ENGINE_VERSION = 5
+ENGINE_VERSION = 6
 
 
 @dataclass
@@ -106,22 +106,49 @@ def quadlinear(table: np.ndarray, c: tuple[Any, ...]) -> np.ndarray:
 
 def multiple_lookup(table: np.ndarray, c: tuple[Any, ...]) -> np.ndarray:
     """Orders >= 2 (..., W) at the cells ``c`` of ``corners``: per (mu, nu) corner,
-    linear in r, then ``blend_mu_s`` between the two mu_s nodes."""
+    linear in r, then ``interp_mu_s`` over the four mu_s nodes around."""
     (i_r, f_r), (i_m, f_m), (i_s, f_s), (i_n, f_n), _ = c
+    n_s = table.shape[2]
     r_steps = ((0, 1 - f_r), (1, f_r)) if table.shape[0] > 1 else ((0, 1.0 + 0 * f_r),)
     fs = f_s[..., None]
+    inner = ((i_s >= 1) & (i_s + 2 <= n_s - 1))[..., None]
     out: Any = 0.0                                        # an array after the first term
     for dm, wm in ((0, 1 - f_m), (1, f_m)):
         for dn, wn in ((0, 1 - f_n), (1, f_n)):
             at = []
-            for ds in (0, 1):
+            for ds in (-1, 0, 1, 2):
+                js = np.clip(i_s + ds, 0, n_s - 1)
                 v: Any = 0.0
                 for dr, wr in r_steps:
-                    node = table[i_r + dr, i_m + dm, i_s + ds, i_n + dn]
+                    node = table[i_r + dr, i_m + dm, js, i_n + dn]
                     v = v + wr[..., None] * np.asarray(node, dtype=np.float64)
                 at.append(v)
-            out = out + (wm * wn)[..., None] * blend_mu_s(at[0], at[1], fs)
+            out = out + (wm * wn)[..., None] * interp_mu_s(at, fs, inner)
     return out
+
+
+def interp_mu_s(v: Sequence[npt.ArrayLike], f: np.ndarray | float,
+                inner: npt.ArrayLike = True) -> np.ndarray:
+    """Orders >= 2 between mu_s nodes k and k + 1 from the values ``v`` at nodes
+    k - 1 .. k + 2: cubic Lagrange in log radiance on the node index (``f`` the
+    fraction from node k), kept between the values at k and k + 1; where one
+    of the four is not positive, or the stencil leaves the grid (``inner``
+    False), ``blend_mu_s`` of the two. The sky's logarithm bends with the sun's
+    elevation (it flattens as the sun rises), which a two-node geometric blend
+    misses by up to 2 % half-way between 1.4 deg nodes (docs/bruneton_accuracy.md)."""
+    vm, v0, v1, v2 = (np.asarray(x, dtype=np.float64) for x in v)
+    f = np.asarray(f, dtype=np.float64)
+    two = blend_mu_s(v0, v1, f)
+    ok = np.asarray(inner) & (vm > 0) & (v0 > 0) & (v1 > 0) & (v2 > 0)
+    if not np.any(ok):
+        return two
+    w = (-f * (f - 1) * (f - 2) / 6, (f + 1) * (f - 1) * (f - 2) / 2,
+         -(f + 1) * f * (f - 2) / 2, (f + 1) * f * (f - 1) / 6)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        lg = sum(wi * np.log(np.where(ok, x, 1.0)) for wi, x in zip(w, (vm, v0, v1, v2),
+                                                                   strict=True))
+        cub = np.clip(np.exp(lg), np.minimum(v0, v1), np.maximum(v0, v1))
+    return np.where(ok, cub, two)
 
 
 def blend_mu_s(lo: npt.ArrayLike, hi: npt.ArrayLike, f: np.ndarray | float) -> np.ndarray:
