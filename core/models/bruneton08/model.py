@@ -107,9 +107,10 @@ class Bruneton08(SkyModel):
     16 x 96 x 40 x 24 from turbidity ``HAZE_TURBIDITY`` up, on the "angle"
     mappings of mu and nu and the "twilight" mapping of mu_s);
     ``altitude_slice`` (precompute the single-scattering table only at the
-    altitudes asked for); ``use_cache``, ``cache_dir``; ``exact_camera_slice`` (default True: with full tables,
-    compute the single-scattering slice at the camera's exact altitude rather
-    than interpolating between r nodes, see ``camera_single``).
+    altitudes asked for); ``use_cache``, ``cache_dir``; ``exact_camera_slice``
+    (default True: with full tables, compute the single-scattering slice at the
+    camera's exact altitude rather than interpolating between r nodes, see
+    ``camera_single``).
     """
     name = "bruneton08"
     label = 'Bruneton 2008'
