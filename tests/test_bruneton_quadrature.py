@@ -135,6 +135,12 @@ def test_gather_blend_is_the_geometric_blend():
     a, b = lo.copy(), hi.copy()
     multiple._geometric_blend(a, b, f)
     np.testing.assert_allclose(a, want, rtol=2e-6, atol=1e-7)
+    # huge optical depths: node values 1e-44 and 1e30 (their ratio overflows float32)
+    a = np.array([[1e-44, 1e30, 1e-44]], dtype=np.float32)
+    b = np.array([[1e30, 1e-44, 1e30]], dtype=np.float32)
+    multiple._geometric_blend(a, b, np.array([[0.0, 0.5, 1.0]], dtype=np.float32))
+    assert np.all(np.isfinite(a)) and a[0, 0] == pytest.approx(1e-44, rel=0.05)
+    assert a[0, 2] == pytest.approx(1e30, rel=1e-5) and 1e-44 < a[0, 1] < 1e30
 
 
 # -- the engine against the independent Monte Carlo solver ---------------------------

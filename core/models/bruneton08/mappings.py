@@ -225,7 +225,7 @@ TWILIGHT_BAND = (-12.0, 3.0)
 TWILIGHT_GROWTH = (10.0, 3.0)
 
 
-def _twilight_x(e, d0=1.0):
+def _twilight_x(e: npt.ArrayLike, d0: float = 1.0) -> np.ndarray:
     """Continuous index coordinate (up to an offset) of sun elevation ``e`` (deg) for
     the base cell size ``d0`` (deg): x' = 1 / cell size(e)."""
     lo, hi = TWILIGHT_BAND
@@ -237,17 +237,17 @@ def _twilight_x(e, d0=1.0):
     return (mid + up - down) / d0
 
 
-def _twilight_d0(e_min, n):
+def _twilight_d0(e_min: float, n: int) -> float:
     return float(_twilight_x(90.0) - _twilight_x(e_min)) / (n - 1)
 
 
-def twilight_index(e, e_min, n):
+def twilight_index(e: npt.ArrayLike, e_min: float, n: int) -> np.ndarray:
     """Node index (0..n-1) of sun elevation ``e`` (deg): ``n`` nodes from ``e_min`` to 90."""
     d0 = _twilight_d0(e_min, n)
     return _twilight_x(e, d0) - _twilight_x(e_min, d0)
 
 
-def twilight_elevation(i, e_min, n):
+def twilight_elevation(i: npt.ArrayLike, e_min: float, n: int) -> np.ndarray:
     """Inverse of ``twilight_index``: sun elevation (deg) at node index ``i``."""
     lo, hi = TWILIGHT_BAND
     a, b = TWILIGHT_GROWTH

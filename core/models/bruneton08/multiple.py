@@ -271,11 +271,12 @@ def _geometric_blend(lo: np.ndarray, hi: np.ndarray, f: np.ndarray) -> None:
     several between nodes; docs/bruneton_accuracy.md), linear elsewhere."""
     pos = (lo > 0) & (hi > 0)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        g = np.divide(hi, lo, out=np.ones_like(lo), where=pos)
-        np.log(g, out=g)
-        g *= f
+        # (1 - f) ln lo + f ln hi lies between ln lo and ln hi: no overflow even
+        # where hi / lo would exceed float32 (huge optical depths)
+        g = np.log(np.where(pos, lo, 1))
+        g *= 1 - f
+        g += f * np.log(np.where(pos, hi, 1))
         np.exp(g, out=g)
-        g *= lo
     hi -= lo
     hi *= f
     hi += lo
