@@ -233,7 +233,7 @@ def _weight_options(plan, kind: str) -> dict:
 class _Grid:
     width: int
     height: int
-    dirs: np.ndarray            # (H*W, 3) float64, row 0 = zenith
+    dirs: np.ndarray            # (H*W, 3) float64 unit vectors, row 0 = zenith; read-only
     solid_angle_row: np.ndarray  # (H,) sr per pixel of each row
     hits_ground: np.ndarray     # (H*W,) bool
 
@@ -242,6 +242,7 @@ def _grid(width, height, atm, altitude_m) -> _Grid:
     from . import equirect
     from .geometry import intersects_ground
     dirs = equirect.directions(width, height).reshape(-1, 3)
+    dirs.flags.writeable = False        # handed to the models for every frame
     sa = equirect.solid_angles(width, height)[:, 0].copy()
     # The ground test depends only on the view zenith: compute it per row.
     mu_rows = dirs.reshape(height, width, 3)[:, 0, 2]
@@ -249,6 +250,30 @@ def _grid(width, height, atm, altitude_m) -> _Grid:
                                             atm.bottom_radius_m), dtype=bool)
     hits = np.repeat(hit_rows, width)
     return _Grid(width, height, dirs, sa, hits)
+
+
+def _span(sel: np.ndarray) -> slice | np.ndarray:
+    """``sel`` (ascending indices) as a slice where it is one run, so that
+    reading and writing through it copies nothing."""
+    if sel.size and sel[-1] - sel[0] + 1 == sel.size:
+        return slice(int(sel[0]), int(sel[-1]) + 1)
+    return sel
+
+
+_RGB_MATRICES: collections.OrderedDict[tuple, np.ndarray] = collections.OrderedDict()
+
+
+def _rgb_matrix(plan, kind: str) -> np.ndarray:
+    """``colour.spectral_to_rgb_matrix`` (W, 3) of the plan's wavelengths, colour
+    space and weights (``kind``: 'sky' or 'sun'), computed once per combination."""
+    from . import colour
+    key = (tuple(plan.wavelengths_nm), plan.colorspace, plan.atmosphere_hash, kind)
+    if key not in _RGB_MATRICES:
+        _RGB_MATRICES[key] = colour.spectral_to_rgb_matrix(
+            plan.wavelengths_nm, plan.colorspace, **_weight_options(plan, kind))
+        while len(_RGB_MATRICES) > 8:
+            _RGB_MATRICES.popitem(last=False)
+    return _RGB_MATRICES[key]
 
 
 # ---------------------------------------------------------------------------
@@ -275,25 +300,26 @@ def _render_sky(model, plan, grid: _Grid, sun_dir, progress, p0=0.1, p1=0.85,
     negative_model = 0
     # Models linear in their tables (projection "tables") project them to RGB first.
     projected = model.projection == "tables"
-    P = k[:, None] * colour.spectral_to_rgb_matrix(wl, plan.colorspace, **wopts) \
-        if projected else None
+    P = k[:, None] * _rgb_matrix(plan, "sky") if projected else None
     if projected:       # a few float32 channels per direction: larger chunks
         rows_per_chunk = max(rows_per_chunk, (1 << 20) // W)
     for r0 in range(0, H, rows_per_chunk):
         a, b = r0 * W, min(H, r0 + rows_per_chunk) * W
-        sel = np.flatnonzero(evaluate[a:b]) + a
-        if sel.size and projected:
-            c = np.asarray(model.radiance_projected(grid.dirs[sel], sun_dir, plan.altitude_m, wl,
-                                                    ground=plan.ground == "lit", projection=P),
-                           dtype=np.float32)
+        sel = _span(np.flatnonzero(evaluate[a:b]) + a)
+        v = grid.dirs[sel]
+        if v.shape[0] and projected:
+            c = np.asarray(model.radiance_projected(v, sun_dir, plan.altitude_m, wl,
+                                                    ground=plan.ground == "lit", projection=P,
+                                                    unit_dirs=True), dtype=np.float32)
             bad = ~np.isfinite(c)
             if bad.any():
                 nonfinite += int(bad.sum())
                 c = np.where(bad, np.float32(0.0), c)
             rgb[sel] = c
-        elif sel.size:
-            L = np.asarray(model.radiance(grid.dirs[sel], sun_dir, plan.altitude_m, wl,
-                                          ground=plan.ground == "lit"), dtype=np.float64) * k
+        elif v.shape[0]:
+            L = np.asarray(model.radiance(v, sun_dir, plan.altitude_m, wl,
+                                          ground=plan.ground == "lit", unit_dirs=True),
+                           dtype=np.float64) * k
             bad = ~np.isfinite(L)
             if bad.any():
                 nonfinite += int(bad.sum())
@@ -325,16 +351,19 @@ def _preview_ev(rgb_sky, grid, space) -> float:
     """Automatic PNG exposure (EV) that maps the upper hemisphere's log-average
     luminance to :data:`PREVIEW_KEY` (Reinhard et al. 2002, eq. 1 'key')."""
     from . import colour
-    W = grid.width
-    up = grid.dirs[:, 2] > 0.0
+    H, W = grid.height, grid.width
+    up = grid.dirs.reshape(H, W, 3)[:, 0, 2] > 0.0        # rows above the horizon
     if not up.any():
         return 0.0
-    y = np.maximum(colour.rgb_luminance(rgb_sky[up].astype(np.float64), space), 0.0)
-    w = np.repeat(grid.solid_angle_row, W)[up]
+    rows = _span(np.flatnonzero(up))
+    y = colour.rgb_luminance(rgb_sky.reshape(H, W, -1)[rows, :, :3], space).astype(np.float64)
+    np.maximum(y, 0.0, out=y)
     if not np.any(y > 0):
         return 0.0
     floor = max(float(y.max()) * 1e-6, 1e-30)
-    key = math.exp(float(np.sum(w * np.log(np.maximum(y, floor))) / np.sum(w)))
+    w = grid.solid_angle_row[rows]
+    log_rows = np.log(np.maximum(y, floor)).sum(axis=1)
+    key = math.exp(float(w @ log_rows) / (float(np.sum(w)) * W))
     return float(np.clip(math.log2(PREVIEW_KEY / key), -40.0, 40.0))
 
 

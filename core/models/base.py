@@ -316,9 +316,13 @@ class SkyModel:
     # -- public API -----------------------------------------------------------
     def radiance(self, view_dirs: npt.ArrayLike, sun_dir: npt.ArrayLike, altitude_m: float = 0.0,
                  wavelengths_nm: npt.ArrayLike = DEFAULT_WAVELENGTHS_NM,
-                 ground: bool = True) -> np.ndarray:
-        """Spectral sky radiance (N, W) in W m^-2 sr^-1 nm^-1."""
-        v, s, alt, wl = self._check(view_dirs, sun_dir, altitude_m, wavelengths_nm)
+                 ground: bool = True, unit_dirs: bool = False) -> np.ndarray:
+        """Spectral sky radiance (N, W) in W m^-2 sr^-1 nm^-1.
+
+        ``unit_dirs``: ``view_dirs`` are unit vectors already (e.g.
+        ``core.equirect.directions``) and are used as they are, not renormalised."""
+        v, s, alt, wl = self._check(view_dirs, sun_dir, altitude_m, wavelengths_nm,
+                                    unit_dirs=unit_dirs)
         t0 = time.perf_counter()
         self._precompute_this_call = 0.0
         out = self._radiance(v, s, alt, wl, ground)
@@ -329,16 +333,19 @@ class SkyModel:
                            altitude_m: float = 0.0,
                            wavelengths_nm: npt.ArrayLike = DEFAULT_WAVELENGTHS_NM,
                            ground: bool = True,
-                           projection: npt.ArrayLike | None = None) -> np.ndarray:
+                           projection: npt.ArrayLike | None = None,
+                           unit_dirs: bool = False) -> np.ndarray:
         """``radiance(...) @ projection``, (N, K), for a (W, K) linear map such as
         spectral -> RGB (``core.colour.spectral_to_rgb_matrix``).
 
         ``projection = "tables"`` models project their tables first and do the
         per-pixel work on K channels (float32); the others project their
-        spectral result. Non-finite values are not reported here.
+        spectral result. Non-finite values are not reported here. ``unit_dirs``:
+        as for :meth:`radiance`.
         """
         P = np.asarray(projection, dtype=np.float64)
-        v, s, alt, wl = self._check(view_dirs, sun_dir, altitude_m, wavelengths_nm)
+        v, s, alt, wl = self._check(view_dirs, sun_dir, altitude_m, wavelengths_nm,
+                                    unit_dirs=unit_dirs)
         if P.ndim != 2 or P.shape[0] != wl.size:
             raise ValueError(f"projection must have shape ({wl.size}, K), got {P.shape}")
         t0 = time.perf_counter()
@@ -380,12 +387,13 @@ class SkyModel:
                                   "not implement _radiance_projected")
 
     def _check(self, view_dirs: npt.ArrayLike, sun_dir: npt.ArrayLike, altitude_m: float,
-               wavelengths_nm: npt.ArrayLike,
-               check_sun: bool = True) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
+               wavelengths_nm: npt.ArrayLike, check_sun: bool = True,
+               unit_dirs: bool = False) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
         v = np.asarray(view_dirs, dtype=np.float64)
         if v.ndim != 2 or v.shape[1] != 3:
             raise ValueError(f"view_dirs must have shape (N, 3), got {v.shape}")
-        v = normalize(v)
+        if not unit_dirs:
+            v = normalize(v)
         s = np.asarray(sun_dir, dtype=np.float64).reshape(-1)
         if s.shape != (3,):
             raise ValueError(f"sun_dir must be a 3-vector, got shape {s.shape}")

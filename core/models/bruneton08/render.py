@@ -131,113 +131,142 @@ def _equal_runs(mu, min_len=8):
     return int(length)
 
 
+class _RowTables:
+    """One table (MU*NU, C) at the mu of every row: values and differences along
+    nu, channel by channel (C, R*NU), and the nu range each row allows."""
+
+    def __init__(self, grid, flat, mu_rows, r0, mu_s, dt):
+        NU, C = grid.n_nu, flat.shape[1]
+        _, i_m, f_m = grid.mu_cell(np.full_like(mu_rows, r0), mu_rows)
+        T = flat.reshape(-1, NU, C)
+        f = f_m.astype(dt)[:, None, None]
+        rt = T[i_m] * (1 - f) + T[i_m + 1] * f                          # (R, NU, C)
+        d = np.zeros_like(rt)
+        d[:, :-1] = rt[:, 1:] - rt[:, :-1]
+        self.value = np.ascontiguousarray(rt.reshape(-1, C).T)           # (C, R*NU)
+        self.diff = np.ascontiguousarray(d.reshape(-1, C).T)
+        self.grid, self.dt = grid, dt
+        self.lo, self.hi = nu_range(mu_rows, mu_s)
+
+    def cells(self, rows, nu):
+        """Flat lower-node index (n,) into the rows' nodes and the fraction (n,)
+        for the view-sun cosines ``nu`` (Rb, run) of rows ``rows`` (a slice)."""
+        NU = self.grid.n_nu
+        x = self.grid.nu_index(np.clip(nu, self.lo[rows, None], self.hi[rows, None]))
+        i0 = np.minimum(x.astype(np.int32), NU - 2)
+        f = (x - i0).astype(self.dt)
+        i0 += (np.arange(rows.start, rows.stop, dtype=np.int32) * NU)[:, None]
+        return i0.ravel(), f.ravel()
+
+
+def _add_lerp(out, value, diff, idx, w, wf, tmp):
+    """out += w value[idx] + wf diff[idx], channel by channel (value, diff: (C, M))."""
+    for c in range(out.shape[0]):
+        np.take(value[c], idx, out=tmp)
+        if w is not None:
+            tmp *= w
+        out[c] += tmp
+        np.take(diff[c], idx, out=tmp)
+        tmp *= wf
+        out[c] += tmp
+
+
 class _RowContext:
     """Per-pixel work of ``render_sliced`` for whole texture rows.
 
     A row has one mu: the tables' mu interpolation, the nu range allowed for
-    (mu, mu_s), the ground distance and transmittance are per row; per pixel
-    only nu is interpolated, once for single and multiple scattering together
-    when their nu nodes coincide. The ground irradiance table, linear in the
-    wavelengths, is projected per row (times the row's transmittance and
-    albedo) over the mu_s range the row visits. The same numbers as the
-    general path, in a different order.
+    (mu, mu_s), the ground distance and transmittance are done per row, for
+    every row at once; per pixel only nu is interpolated, once for single and
+    multiple scattering together when their nu nodes coincide. Tables and
+    results are laid out channel by channel, so that the per-pixel work runs
+    on contiguous arrays (float32 with a projection). The ground irradiance
+    table, linear in the wavelengths, is projected per row (times the row's
+    transmittance and albedo) over the mu_s range the row visits. The same
+    numbers as the general path, in a different order.
     """
 
-    def __init__(self, g, mg, single_flat, multi_flat, phases, K, r0, mu_s, dt, depth, bottom,
-                 albedo, E_tab, P):
-        self.g, self.mg = g, mg
-        self.single_flat, self.multi_flat = single_flat, multi_flat
+    def __init__(self, mu_rows, g, mg, single_flat, multi_flat, phases, K, r0, mu_s, dt, depth,
+                 bottom, albedo, E_tab, P):
         self.phases, self.K, self.r0, self.mu_s, self.dt = phases, K, r0, mu_s, dt
-        self.depth, self.bottom, self.albedo, self.E_tab = depth, bottom, albedo, E_tab
-        self.P = P
-        self.shared_nu = (multi_flat is not None and mg.n_nu == g.n_nu and mg.nu_map == g.nu_map)
+        self.bottom, self.E_tab, self.P = bottom, E_tab, P
+        self.single = _RowTables(g, single_flat, mu_rows, r0, mu_s, dt) if phases else None
+        self.multi = (_RowTables(mg, multi_flat, mu_rows, r0, mu_s, dt)
+                      if multi_flat is not None else None)
+        self.shared_nu = (self.single is not None and self.multi is not None
+                          and mg.n_nu == g.n_nu and mg.nu_map == g.nu_map)
+        self.hit = np.zeros(mu_rows.size, dtype=bool)
+        if E_tab is not None:
+            self.hit = intersects_ground(np.full_like(mu_rows, r0), mu_rows, bottom)
+            rows = np.flatnonzero(self.hit)
+            self.d_ground = np.zeros(mu_rows.size)
+            self.fac = np.zeros((mu_rows.size, albedo.size))
+            if rows.size:
+                self.d_ground[rows], self.fac[rows] = _ground_factor(depth, r0, mu_rows[rows],
+                                                                     bottom, albedo)
 
-    def _row_tables(self, grid, flat, mu_u):
-        """(R, NU, C) tables at each row's mu and their differences along nu."""
-        NU = grid.n_nu
-        _, i_m, f_m = grid.mu_cell(np.full_like(mu_u, self.r0), mu_u)
-        T = flat.reshape(-1, NU, flat.shape[1])
-        f = f_m.astype(self.dt)[:, None, None]
-        rt = T[i_m] * (1 - f) + T[i_m + 1] * f
-        d = np.zeros_like(rt)
-        d[:, :-1] = rt[:, 1:] - rt[:, :-1]
-        return rt, d
-
-    def _nu_cells(self, grid, nu, mu_u):
-        """Flat lower-node index (R, n) into (R * NU) rows and the fraction."""
-        NU = grid.n_nu
-        lo, hi = nu_range(mu_u, self.mu_s)
-        x = grid.nu_index(np.clip(nu, lo[:, None], hi[:, None]))
-        i0 = np.minimum(x.astype(np.int32), NU - 2)
-        f = (x - i0).astype(self.dt)
-        i0 += (np.arange(mu_u.size, dtype=np.int32) * NU)[:, None]
-        return i0, f
-
-    @staticmethod
-    def _lerp(rt, d, idx, f):
-        C = rt.shape[-1]
-        v = np.take(rt.reshape(-1, C), idx, axis=0)
-        v += f[..., None] * np.take(d.reshape(-1, C), idx, axis=0)
-        return v
-
-    def render(self, mu_u, nu, ground):
-        """Radiance (R, n, K) for rows of view zenith cosines ``mu_u`` (R,) and nu (R, n)."""
+    def render(self, rows, nu):
+        """Radiance (K, Rb * run), channel by channel, of rows ``rows`` (a slice of
+        Rb rows) for their view-sun cosines ``nu`` (Rb, run)."""
         K, dt = self.K, self.dt
-        G = len(self.phases)
-        parts = []
-        if G:
-            parts.append(self._row_tables(self.g, self.single_flat, mu_u))
-        if self.multi_flat is not None:
-            mt = self._row_tables(self.mg, self.multi_flat, mu_u)
-            if self.shared_nu and G:
-                parts[0] = tuple(np.concatenate([a, b], axis=-1)
-                                 for a, b in zip(parts[0], mt, strict=True))
-            else:
-                parts.append(mt)
-        L = np.zeros(nu.shape + (K,), dtype=dt)
-        vals = []
-        for k, (rt, d) in enumerate(parts):
-            grid = self.g if (k == 0 and G) else self.mg
-            idx, f = self._nu_cells(grid, nu, mu_u)
-            vals.append(self._lerp(rt, d, idx, f))
-        if G:                                    # G = len(self.phases)
-            A = vals[0]
+        out = np.zeros((K, nu.size), dtype=dt)
+        tmp = np.empty(nu.size, dtype=dt)
+        if self.single is not None:
+            idx, f = self.single.cells(rows, nu)
+            flat = nu.ravel()
             for k, ph in enumerate(self.phases):
-                L += np.asarray(ph(nu), dtype=dt)[..., None] * A[..., k * K:(k + 1) * K]
-        if self.multi_flat is not None:
-            L += vals[0][..., G * K:] if (self.shared_nu and G) else vals[-1]
-        if ground:
-            self._ground(L, mu_u, nu)
-        return L.reshape(-1, K)
+                w = np.asarray(ph(flat), dtype=dt)
+                _add_lerp(out, self.single.value[k * K:(k + 1) * K],
+                          self.single.diff[k * K:(k + 1) * K], idx, w, w * f, tmp)
+        if self.multi is not None:
+            if not self.shared_nu:
+                idx, f = self.multi.cells(rows, nu)
+            _add_lerp(out, self.multi.value, self.multi.diff, idx, None, f, tmp)
+        if self.E_tab is not None:
+            self._ground(out.reshape(K, *nu.shape), rows, nu)
+        return out
 
-    def _ground(self, L, mu_u, nu):
-        r0, bottom = self.r0, self.bottom
-        hit = intersects_ground(np.full_like(mu_u, r0), mu_u, bottom)
-        rows = np.flatnonzero(hit)
-        if rows.size == 0:
+    def _ground(self, out, rows, nu):
+        """out (K, Rb, run) += the Lambertian ground of the rows that hit it."""
+        sel = np.flatnonzero(self.hit[rows])
+        if sel.size == 0:
             return
-        d_u, fac = _ground_factor(self.depth, r0, mu_u[rows], bottom, self.albedo)   # (Rg, W)
-        E = self.E_tab
+        q = sel + rows.start
+        r0, bottom, E = self.r0, self.bottom, self.E_tab
         n_e = E.shape[0]
-        mus_g = np.clip((r0 * self.mu_s + d_u[:, None] * nu[rows]) / bottom, -1, 1)
+        mus_g = np.clip((r0 * self.mu_s + self.d_ground[q][:, None] * nu[sel]) / bottom, -1, 1)
         x = (mus_g + 1.0) * (0.5 * (n_e - 1))
         i0 = np.minimum(x.astype(np.int32), n_e - 2)
-        f = (x - i0).astype(np.float32)
+        f = (x - i0).astype(np.float32).ravel()
         lo, hi = i0.min(axis=1), i0.max(axis=1) + 2
-        tabs, off = [], np.zeros(rows.size, dtype=np.int32)
+        tabs, off = [], np.zeros(sel.size, dtype=np.int32)
         pos = 0
-        for q in range(rows.size):
-            M = (fac[q][:, None] * self.P).astype(np.float32)                   # (W, K)
-            tabs.append(E[lo[q]:hi[q]] @ M)
-            off[q] = pos - lo[q]
-            pos += hi[q] - lo[q]
+        for j in range(sel.size):
+            M = (self.fac[q[j]][:, None] * self.P).astype(np.float32)          # (W, K)
+            tabs.append(E[lo[j]:hi[j]] @ M)
+            off[j] = pos - lo[j]
+            pos += hi[j] - lo[j]
         Tg = np.concatenate(tabs, axis=0)
         Dg = np.zeros_like(Tg)
         Dg[:-1] = Tg[1:] - Tg[:-1]
-        idx = i0 + off[:, None]
-        Eg = np.take(Tg, idx, axis=0)
-        Eg += f[..., None] * np.take(Dg, idx, axis=0)
-        L[rows] += Eg.astype(self.dt)
+        idx = (i0 + off[:, None]).ravel()
+        Eg = np.zeros((self.K, idx.size), dtype=np.float32)
+        _add_lerp(Eg, np.ascontiguousarray(Tg.T), np.ascontiguousarray(Dg.T), idx, None, f,
+                  np.empty(idx.size, dtype=np.float32))
+        span = slice(sel[0], sel[-1] + 1) if sel[-1] - sel[0] + 1 == sel.size else sel
+        out[:, span] += Eg.reshape(self.K, sel.size, -1).astype(self.dt)
+
+
+def _ground_irradiance_table(tab, sun_angular_radius):
+    """``sun_and_sky_irradiance_table``, kept with the tables (it depends on nothing else)."""
+    memo = tab.__dict__.setdefault("_ground_irradiance", {})
+    if sun_angular_radius not in memo:
+        memo.clear()
+        memo[sun_angular_radius] = sun_and_sky_irradiance_table(tab, sun_angular_radius)
+    return memo[sun_angular_radius]
+
+
+#: Pixels per block of the per-row path (its temporaries stay in the CPU caches).
+_ROW_BLOCK = 1 << 16
 
 
 def render_sliced(atm: Atmosphere, tab: Tables, view_dirs: np.ndarray, sun_dir: np.ndarray,
@@ -305,14 +334,16 @@ def render_sliced(atm: Atmosphere, tab: Tables, view_dirs: np.ndarray, sun_dir: 
     run = _equal_runs(view_dirs[:, 2])
     if run:
         # rows of an equirect texture: per-row tables, per-pixel work only in nu
-        E_tab = sun_and_sky_irradiance_table(tab, a_sun) if ground else None
-        ctx = _RowContext(g, mg, single_flat, multi_flat, tab.phase_groups, K, r0, mu_s, dt,
-                          depth=tab.depth, bottom=bottom, albedo=albedo, E_tab=E_tab, P=P)
-        step = max(1, chunk // run) * run
-        for a in range(0, N, step):
-            v = view_dirs[a:a + step]
-            out[a:a + step] = ctx.render(np.clip(v[::run, 2], -1.0, 1.0),
-                                         np.clip(v @ s, -1.0, 1.0).reshape(-1, run), ground)
+        E_tab = _ground_irradiance_table(tab, a_sun) if ground else None
+        ctx = _RowContext(np.clip(view_dirs[::run, 2], -1.0, 1.0), g, mg, single_flat,
+                          multi_flat, tab.phase_groups, K, r0, mu_s, dt, depth=tab.depth,
+                          bottom=bottom, albedo=albedo, E_tab=E_tab, P=P)
+        nr = max(1, _ROW_BLOCK // run)
+        for i in range(0, N // run, nr):
+            rows = slice(i, min(i + nr, N // run))
+            v = view_dirs[rows.start * run:rows.stop * run]
+            nu = np.clip(v @ s, -1.0, 1.0).reshape(-1, run)
+            out[rows.start * run:rows.stop * run] = ctx.render(rows, nu).T
         return out
     for a in range(0, N, chunk):
         v = view_dirs[a:a + chunk]
@@ -334,7 +365,7 @@ def render_sliced(atm: Atmosphere, tab: Tables, view_dirs: np.ndarray, sun_dir: 
                 d_u, fac = _ground_factor(tab.depth, r0, uniq, bottom, albedo)   # (U, W)
                 mus_g = np.clip((r0 * mu_s + d_u[inv] * nuh) / bottom, -1, 1)
                 if E_tab is None:
-                    E_tab = sun_and_sky_irradiance_table(tab, a_sun)
+                    E_tab = _ground_irradiance_table(tab, a_sun)
                 x = (mus_g + 1.0) * (0.5 * (E_tab.shape[0] - 1))
                 i0 = np.minimum(x.astype(np.int64), E_tab.shape[0] - 2)
                 f = (x - i0).astype(np.float32)[:, None]
