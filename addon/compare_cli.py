@@ -305,13 +305,13 @@ def _columns(a, panels):
 
 
 def _check_output(path):
-    from ..core.bake import _check_output_path
     from ..core.cli import UsageError
+    from ..core.output import check_output_path
     if not path:
         raise UsageError("-o/--output FILE.png is required (or use --dry-run)")
     if not str(path).lower().endswith(".png"):
         raise UsageError(f"-o/--output {path!r} must end in .png")
-    _check_output_path(os.fspath(path), True, "-o/--output")
+    check_output_path(os.fspath(path), True, "-o/--output")
 
 
 # ---------------------------------------------------------------------------

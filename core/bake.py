@@ -61,6 +61,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from . import output
+from .output import RADIOMETRIC_SCALE
 from .request import (
     DEFAULT_LATITUDE_DEG,
     DEFAULT_LONGITUDE_DEG,
@@ -87,18 +89,6 @@ __all__ = ["BakeRequest", "BakeResult", "SunLamp", "RequestError", "bake", "bake
            "build_model", "clear_model_cache", "DEFAULT_MODEL", "DEFAULT_WHEN",
            "DEFAULT_LATITUDE_DEG", "DEFAULT_LONGITUDE_DEG", "SUN_ANGLE_DEG", "LIMB_DARKENING_U",
            "RADIOMETRIC_SCALE"]
-
-#: The EXR header's statement of the texture's radiometric scale.
-RADIOMETRIC_SCALE = (
-    "Scene-linear RGB of the colour space named in 'colorspace'. Each texel is radiance in "
-    "W m^-2 sr^-1 weighted by the CIE 1931 colour matching functions: the luminance Y of the "
-    "RGB triple = integral L(lambda) ybar(lambda) dlambda = luminance / 683 lm W^-1 "
-    "('Blender watts'), times skybake.scale_factor = 2^exposure_ev. The Sun lamp strength "
-    "skybake.sun_lamp_strength_w_m2 is the solar irradiance normal to the sun after "
-    "atmospheric transmittance (illuminance / 683 lm W^-1, W m^-2) on the same scale and "
-    "factor, with colour skybake.sun_lamp_color of luminance 1: world strength 1 plus that "
-    "lamp reproduce the modelled sky and sun.")
-
 
 # ---------------------------------------------------------------------------
 # Results
@@ -173,41 +163,6 @@ def build_model(plan: Plan, request: BakeRequest,
     while len(_MODEL_CACHE) > _MODEL_CACHE_SIZE:
         _MODEL_CACHE.popitem(last=False)
     return model, False
-
-
-# ---------------------------------------------------------------------------
-# Outputs: checked before any work is done
-# ---------------------------------------------------------------------------
-
-def _check_output_path(path: str, make_dirs: bool, field: str) -> None:
-    """Fail early (OutputPathError, a ValueError) if ``path`` cannot be written."""
-    import errno
-
-    from .exr import OutputPathError
-    full = os.path.abspath(path)
-    if os.path.isdir(full):
-        raise OutputPathError(errno.EISDIR, f"{field} is a directory", path)
-    d = os.path.dirname(full)
-    probe = d
-    while not os.path.exists(probe):
-        if not make_dirs:
-            raise OutputPathError(errno.ENOENT, f"{field}: directory {d!r} does not exist", path)
-        probe = os.path.dirname(probe)
-    if not os.path.isdir(probe):
-        raise OutputPathError(errno.ENOTDIR, f"{field}: {probe!r} is not a directory", path)
-    if not os.access(probe, os.W_OK | os.X_OK):
-        raise OutputPathError(errno.EACCES, f"{field}: directory {probe!r} is not writable", path)
-    if os.path.exists(full) and not os.access(full, os.W_OK) and not os.access(d, os.W_OK):
-        raise OutputPathError(errno.EACCES, f"{field} is not writable", path)
-
-
-def _ensure_dir(path: str) -> None:
-    from .exr import OutputPathError
-    d = os.path.dirname(os.path.abspath(path))
-    try:
-        os.makedirs(d, exist_ok=True)
-    except OSError as e:
-        raise OutputPathError(e.errno, f"cannot create directory {d!r}: {e.strerror}", path) from e
 
 
 # ---------------------------------------------------------------------------
@@ -371,63 +326,8 @@ def _preview_ev(rgb_sky, grid, space) -> float:
 # Bake
 # ---------------------------------------------------------------------------
 
-def _metadata(plan, request, lamp, scale, preview_ev, moon, stats) -> dict:
-    from . import __version__
-    m = {
-        "skybake.version": __version__,
-        "skybake.model": plan.model,
-        "skybake.model_citation": plan.model_citation or plan.model,
-        "skybake.preset": plan.preset,
-        "skybake.atmosphere": plan.atmosphere_name,
-        "skybake.atmosphere_hash": plan.atmosphere_hash,
-        "skybake.constituents": ", ".join(plan.constituents) or "none",
-        "skybake.wavelengths_nm": [float(w) for w in plan.wavelengths_nm],
-        "skybake.colour_method": plan.colour_method,
-        "skybake.units": "RGB radiance, W m^-2 sr^-1 (luminance / 683 lm W^-1) x scale_factor",
-        "skybake.radiometric_scale": RADIOMETRIC_SCALE,
-        "skybake.scale_factor": float(scale),
-        "skybake.exposure_ev": float(request.exposure_ev),
-        "skybake.preview_exposure_ev": float(preview_ev),
-        "skybake.frame": "Blender world: +X east, +Y north, +Z up; equirectangular as the "
-                         "Environment Texture node, row 0 = zenith, u = 1/2 - atan2(y, x)/(2 pi)",
-        "skybake.sun_direction": [float(x) for x in lamp.direction],
-        "skybake.sun_direction_xyz": " ".join(repr(float(x)) for x in lamp.direction),
-        "skybake.solar_irradiance_factor": float(plan.solar_irradiance_factor),
-        "skybake.sun_elevation_deg": float(plan.sun_elevation_deg),
-        "skybake.sun_azimuth_deg": float(plan.sun_azimuth_deg),
-        "skybake.sun_source": plan.sun_source,
-        "skybake.sun_lamp_strength_w_m2": float(lamp.irradiance_w_m2),
-        "skybake.sun_irradiance_w_m2": float(lamp.physical_irradiance_w_m2),
-        "skybake.sun_lamp_color": [float(c) for c in lamp.color],
-        "skybake.sun_angle_rad": float(lamp.angle_rad),
-        "skybake.sun_disc_in_texture": int(lamp.in_texture),
-        "skybake.limb_darkening": f"I(mu)/I(1) = 1 - {LIMB_DARKENING_U} (1 - mu)"
-                                  if lamp.in_texture else "none (no disc in texture)",
-        "skybake.ground": plan.ground,
-        "skybake.north_offset_deg": float(plan.north_offset_deg),
-        "skybake.camera_altitude_m": float(plan.altitude_m),
-        "skybake.latitude_deg": float(request.latitude_deg),
-        "skybake.longitude_deg": float(request.longitude_deg),
-        "skybake.site_elevation_m": float(request.elevation_m),
-        "skybake.cache_key": plan.cache["key"],
-    }
-    if plan.when_utc:
-        m["skybake.time_utc"] = plan.when_utc
-    if plan.turbidity is not None:
-        m["skybake.turbidity"] = float(plan.turbidity)
-    if plan.ground_albedo is not None:
-        m["skybake.ground_albedo_mean"] = float(plan.ground_albedo)
-    if plan.model_options:
-        m["skybake.model_options"] = repr(plan.model_options)
-    if plan.night is not None:
-        from . import night
-        m.update(night.metadata(plan, moon, stats))
-    return m
-
-
 def _bake_one(request, plan, model, grid, progress, keep_image=True, p0=0.1) -> BakeResult:
     """Everything after the model is built: sky, sun, outputs."""
-    from . import exr
     timings = {}
     t = time.perf_counter()
     sun_dir = np.asarray(plan.sun_direction, dtype=np.float64)
@@ -475,33 +375,15 @@ def _bake_one(request, plan, model, grid, progress, keep_image=True, p0=0.1) -> 
     image = image.reshape(grid.height, grid.width, -1)
     timings["sun_s"] = time.perf_counter() - t
 
-    meta = _metadata(plan, request, lamp, scale, preview_ev, moon, stats)
+    meta = output.metadata(plan, request, lamp, scale, preview_ev, moon, stats)
     if progress:
         progress(0.9, "writing")
-    t = time.perf_counter()
-    if request.output_exr:
-        if request.make_dirs:
-            _ensure_dir(request.output_exr)
-        exr.write_exr(request.output_exr, image, metadata=meta, colorspace=plan.colorspace)
-    timings["write_exr_s"] = time.perf_counter() - t
-    t = time.perf_counter()
-    if request.output_png:
-        if request.make_dirs:
-            _ensure_dir(request.output_png)
-        exr.write_png_preview(request.output_png, image[..., :3], exposure_ev=preview_ev)
-    timings["write_png_s"] = time.perf_counter() - t
+    output.write(request, plan, image, meta, stats, preview_ev, timings)
     if progress:
         progress(1.0, "done")
     return BakeResult(exr_path=request.output_exr, png_path=request.output_png, sun=lamp,
                       timings=timings, metadata=meta, plan=plan,
                       image=image if keep_image else None, stats=stats, moon=moon)
-
-
-def _preflight(request):
-    for field in ("output_exr", "output_png"):
-        v = getattr(request, field)
-        if v:
-            _check_output_path(v, request.make_dirs, field)
 
 
 def bake(request: BakeRequest, progress: Callable[[float, str], None] | None = None) -> BakeResult:
@@ -524,7 +406,7 @@ def bake(request: BakeRequest, progress: Callable[[float, str], None] | None = N
         progress(0.0, "plan")
     t = time.perf_counter()
     p = make_plan(request, probe_cache=False)
-    _preflight(request)
+    output.preflight(request)
     t_plan = time.perf_counter() - t
     if progress:
         progress(0.02, "model")
@@ -593,7 +475,7 @@ def bake_timelapse(request: BakeRequest, times: Iterable[_dt.datetime],
     for i, r in enumerate(frames):
         try:
             plans.append(make_plan(r, probe_cache=False))
-            _preflight(r)
+            output.preflight(r)
         except ValueError as e:
             raise type(e)(f"times[{i}] ({r.when.isoformat() if r.when else ''}): {e}") from None
 
