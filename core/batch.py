@@ -20,7 +20,9 @@ Batch plan (TOML)::
 
 Keys are BakeRequest field names or the CLI names (lat, lon, elevation, time,
 sun_elevation, sun_azimuth, north_offset, altitude, exposure, albedo,
-output, png). Relative paths are relative to the plan file's directory.
+output, png), e.g. ``exr_precision = "half"`` ("half", "float" or "auto", the
+default; as ``skybake bake --exr-precision``). Relative paths are relative to
+the plan file's directory.
 """
 from __future__ import annotations
 

@@ -8,7 +8,7 @@ import json
 from collections.abc import Iterable
 from typing import TYPE_CHECKING, Any
 
-from .request import UsageError, parse_time
+from .request import EXR_PRECISIONS, UsageError, parse_time
 
 if TYPE_CHECKING:
     from .request import BakeRequest
@@ -114,6 +114,10 @@ def add_bake_arguments(p: argparse.ArgumentParser,
     add(g, "--cache-dir", metavar="DIR", help="table cache directory")
     add(g, "--no-cache", action="store_true", help="neither read nor write the cache")
     add(g, "-o", "--output", metavar="FILE.exr", help="output EXR (required unless --dry-run)")
+    add(g, "--exr-precision", choices=EXR_PRECISIONS, default="auto",
+        help="EXR channels: half (16-bit float), float (32-bit) or auto (default: half "
+             "unless a value would overflow half or a night sky would fall below its "
+             "normal range)")
     add(g, "--png", metavar="FILE.png", help="also write a tone-mapped PNG preview")
     add(g, "--json", action="store_true", help="print the result (or plan) as JSON")
     add(g, "--dry-run", action="store_true", help="print the plan; compute nothing")
@@ -152,7 +156,8 @@ def request_from_args(a: argparse.Namespace, require_output: bool = True,
         turbidity=arg("turbidity"), ground_albedo=arg("albedo"),
         sun_disc=arg("sun_disc", False), ground=arg("ground", "lit"),
         wavelengths_nm=_parse_wavelengths(arg("wavelengths")), output_exr=arg("output"),
-        output_png=arg("png"), cache_dir=arg("cache_dir"), use_cache=not arg("no_cache", False),
+        output_png=arg("png"), exr_precision=arg("exr_precision", "auto"),
+        cache_dir=arg("cache_dir"), use_cache=not arg("no_cache", False),
         model_options=_parse_options(arg("model_option")), make_dirs=True, **request_fields(a))
     fields.update(overrides)
     return BakeRequest(**fields)

@@ -5,8 +5,9 @@ can be imported (the command line), else with Blender's bundled OpenImageIO
 (inside Blender); :mod:`core.exr_backends` has both, which write the same
 header and read each other's files. ``backend=`` or the environment variable
 ``SKYBAKE_EXR_BACKEND`` ("openexr", "oiio") forces one. One scanline part,
-channels ``R, G, B`` (and ``A``) as 32-bit float or 16-bit half, lossless ZIP
-compression by default. Arrays are ``(H, W, C)`` with row 0 at the **top**
+channels ``R, G, B`` (and ``A``) as 32-bit float or 16-bit half (``precision``:
+``"auto"`` picks half unless the image needs float, :func:`choose_precision`),
+lossless ZIP compression by default. Arrays are ``(H, W, C)`` with row 0 at the **top**
 of the image, which is how OpenEXR stores scanlines (``lineOrder``
 INCREASING_Y, y down) and how Blender displays them; see
 :mod:`core.equirect` for the direction of every pixel. PNG previews are
@@ -63,7 +64,11 @@ from .fileio import OutputPathError, atomic_write, atomic_write_bytes, check_des
 
 __all__ = [
     "COLORSPACE_CHROMATICITIES",
+    "HALF_MIN_NORMAL",
     "OutputPathError",
+    "PRECISIONS",
+    "SUBNORMAL_SHARE",
+    "choose_precision",
     "read_exr",
     "srgb_oetf",
     "tonemap_aces",
@@ -101,6 +106,15 @@ _MAX_KEY_LENGTH = 255           # OpenEXR attribute-name limit (long names)
 _INT32_MIN, _INT32_MAX = -(2**31), 2**31 - 1
 _FLOAT32_MAX = float(np.finfo(np.float32).max)
 _HALF_MAX = float(np.finfo(np.float16).max)     # 65504
+
+#: Values of :func:`write_exr`'s ``precision``: 16-bit half, 32-bit float, or chosen.
+PRECISIONS = ("half", "float", "auto")
+#: Smallest positive normal half, 2^-14 = 6.1e-5 (IEEE 754-2008 binary16): below it
+#: a half keeps fewer than its 11 significant bits.
+HALF_MIN_NORMAL = 2.0 ** -14
+#: Share of the pixels with a channel in half's subnormal range (0, 2^-14) above
+#: which ``precision="auto"`` stores float.
+SUBNORMAL_SHARE = 0.01
 
 
 # --------------------------------------------------------------------------
@@ -210,11 +224,40 @@ def _validate_metadata(metadata: Mapping[str, Any] | None) -> dict[str, Any]:
 # OpenEXR
 # --------------------------------------------------------------------------
 
+def choose_precision(rgb_or_rgba: np.ndarray) -> tuple[str, str]:
+    """``("half" | "float", reason)``: the precision ``precision="auto"`` stores.
+
+    Half unless a value would lose its meaning in half: a magnitude beyond
+    half's largest finite value (65504), or more than :data:`SUBNORMAL_SHARE`
+    of the pixels with an R, G or B value in half's subnormal range
+    (0, :data:`HALF_MIN_NORMAL`), as in a night sky. Exact zeros and alpha
+    do not count. ``rgb_or_rgba``: the ``(H, W, 3|4)`` values as written.
+    """
+    values = np.asarray(rgb_or_rgba)
+    if values.ndim != 3 or values.shape[2] not in (3, 4) or values.size == 0:
+        raise ValueError(f"rgb_or_rgba must have shape (H, W, 3) or (H, W, 4), "
+                         f"got {values.shape}")
+    hi, lo = float(values.max()), float(values.min())
+    if hi > _HALF_MAX or lo < -_HALF_MAX:
+        return "float", (f"auto: float, max |value| {max(hi, -lo):.6g} > half's "
+                         f"{_HALF_MAX:g}")
+    a = np.abs(values[..., :3]) if lo < 0.0 else values[..., :3]
+    small = np.count_nonzero(((a < HALF_MIN_NORMAL) & (a > 0.0)).any(axis=-1))
+    share = small / (values.shape[0] * values.shape[1])
+    if share > SUBNORMAL_SHARE:
+        return "float", (f"auto: float, {100.0 * share:.3g} % of the pixels have values "
+                         f"below half's smallest normal {HALF_MIN_NORMAL:.3g} "
+                         f"(more than {100.0 * SUBNORMAL_SHARE:g} %)")
+    return "half", (f"auto: half, max |value| {max(hi, -lo):.6g} <= {_HALF_MAX:g}, "
+                    f"{100.0 * share:.3g} % of the pixels below {HALF_MIN_NORMAL:.3g}")
+
+
 def write_exr(
     path: str | os.PathLike,
     rgb_or_rgba: np.ndarray,
     *,
     half: bool = False,
+    precision: str | None = None,
     metadata: Mapping[str, str | float | int | list] | None = None,
     compression: str = "zip",
     colorspace: str | None = None,
@@ -233,6 +276,9 @@ def write_exr(
         the stored type (float32 max 3.4e38, half max 65504).
     half : bool
         Store half-float channels (IEEE 754 binary16) instead of float32.
+    precision : str, optional
+        ``"half"``, ``"float"`` or ``"auto"`` (:func:`choose_precision`);
+        instead of ``half``, not with it.
     metadata : dict, optional
         Header attributes; types as in the module docstring. Keys used by
         the file layout (``channels``, ``compression``, ...) and
@@ -265,6 +311,15 @@ def write_exr(
     values = _validate_image(rgb_or_rgba, "rgb_or_rgba", (3, 4))
     if not isinstance(half, (bool, np.bool_)):
         raise ValueError(f"half must be a bool, got {half!r}")
+    if precision is not None:
+        if precision not in PRECISIONS:
+            raise ValueError(f"precision must be one of {', '.join(PRECISIONS)}, "
+                             f"got {precision!r}")
+        if half:
+            raise ValueError("give half=True or precision, not both")
+        if precision == "auto":
+            precision = choose_precision(values)[0]
+        half = precision == "half"
     if not isinstance(compression, str) or compression.lower() not in _COMPRESSIONS:
         raise ValueError(
             f"compression must be one of {', '.join(_COMPRESSIONS)}, got {compression!r}"

@@ -136,13 +136,23 @@ def metadata(plan: Any, request: BakeRequest, lamp: SunLamp, scale: float, previ
 def write(request: BakeRequest, plan: Any, image: np.ndarray, meta: dict, stats: dict,
           preview_ev: float, timings: dict) -> None:
     """Write ``request``'s EXR and PNG (whichever it names), atomically; their
-    times go into ``timings`` (``write_exr_s``, ``write_png_s``)."""
+    times go into ``timings`` (``write_exr_s``, ``write_png_s``). The EXR's
+    precision (``request.exr_precision``, 'auto' resolved) is recorded in
+    ``meta`` as ``skybake.exr_precision`` ('half' or 'float') and
+    ``skybake.exr_precision_choice`` (why)."""
     from . import exr
     t = time.perf_counter()
     if request.output_exr:
         if request.make_dirs:
             ensure_dir(request.output_exr)
-        exr.write_exr(request.output_exr, image, metadata=meta, colorspace=plan.colorspace)
+        if request.exr_precision == "auto":
+            precision, why = exr.choose_precision(image)
+        else:
+            precision, why = request.exr_precision, f"{request.exr_precision}: as requested"
+        meta["skybake.exr_precision"] = precision
+        meta["skybake.exr_precision_choice"] = why
+        exr.write_exr(request.output_exr, image, precision=precision, metadata=meta,
+                      colorspace=plan.colorspace)
     timings["write_exr_s"] = time.perf_counter() - t
     t = time.perf_counter()
     if request.output_png:

@@ -20,11 +20,13 @@ from typing import Any
 
 import numpy as np
 
+from .exr import PRECISIONS as EXR_PRECISIONS
+
 __all__ = ["BakeRequest", "RequestError", "UsageError", "parse_time", "DEFAULT_MODEL",
            "DEFAULT_WHEN", "DEFAULT_LATITUDE_DEG", "DEFAULT_LONGITUDE_DEG", "GROUND_MODES",
            "WIDTH_RANGE",
            "HEIGHT_RANGE", "ALTITUDE_RANGE_M", "ELEVATION_RANGE_M", "EXPOSURE_RANGE_EV",
-           "TURBIDITY_RANGE", "WAVELENGTH_COUNT_RANGE", "NIGHT_MODES"]
+           "TURBIDITY_RANGE", "WAVELENGTH_COUNT_RANGE", "NIGHT_MODES", "EXR_PRECISIONS"]
 
 #: Model used when a request names none (Bruneton & Neyret 2008).
 DEFAULT_MODEL = "bruneton08"
@@ -100,6 +102,8 @@ class BakeRequest:
     (Moon lamp strength 0). Stars and Moon need a date (``when``).
 
     Outputs: ``output_exr`` (None: in-memory only), ``output_png`` or None,
+    ``exr_precision`` 'half' (16-bit float channels), 'float' (32-bit) or
+    'auto' (half unless the texture needs float: ``core.exr.choose_precision``),
     ``make_dirs`` (create missing parent directories). ``cache_dir`` (None:
     default) and ``use_cache`` are handed to models that cache tables.
     """
@@ -128,6 +132,7 @@ class BakeRequest:
     wavelengths_nm: Any = None
     output_exr: str | os.PathLike | None = None
     output_png: str | os.PathLike | None = None
+    exr_precision: str = "auto"
     cache_dir: str | os.PathLike | None = None
     use_cache: bool = True
     model_options: dict = dataclasses.field(default_factory=dict)
@@ -224,6 +229,9 @@ class BakeRequest:
             v = getattr(self, field)
             if v is not None and not v.lower().endswith(ext):
                 raise RequestError(f"{field} = {v!r} must end in {ext}")
+        if self.exr_precision not in EXR_PRECISIONS:
+            raise RequestError(f"exr_precision = {self.exr_precision!r}; allowed: "
+                               f"{', '.join(EXR_PRECISIONS)}")
         if self.output_exr and self.output_png and \
                 os.path.abspath(self.output_exr) == os.path.abspath(self.output_png):
             raise RequestError("output_exr and output_png must differ")

@@ -234,7 +234,7 @@ def test_ground_modes(cache_dir, tmp_path):
     lit = bk.bake(request(cache_dir)).image
     black = bk.bake(request(cache_dir, ground="black")).image
     out = tmp_path / "t.exr"
-    bk.bake(request(cache_dir, ground="transparent", output_exr=out))
+    bk.bake(request(cache_dir, ground="transparent", output_exr=out, exr_precision="float"))
     tr, _ = exr.read_exr(out)
     z = equirect.directions(64, 32)[..., 2]
     assert tr.shape == (32, 64, 4)
