@@ -237,18 +237,25 @@ def choose_precision(rgb_or_rgba: np.ndarray) -> tuple[str, str]:
     if values.ndim != 3 or values.shape[2] not in (3, 4) or values.size == 0:
         raise ValueError(f"rgb_or_rgba must have shape (H, W, 3) or (H, W, 4), "
                          f"got {values.shape}")
-    hi, lo = float(values.max()), float(values.min())
-    if hi > _HALF_MAX or lo < -_HALF_MAX:
-        return "float", (f"auto: float, max |value| {max(hi, -lo):.6g} > half's "
-                         f"{_HALF_MAX:g}")
-    a = np.abs(values[..., :3]) if lo < 0.0 else values[..., :3]
-    small = np.count_nonzero(((a < HALF_MIN_NORMAL) & (a > 0.0)).any(axis=-1))
-    share = small / (values.shape[0] * values.shape[1])
+    if values.dtype != np.float32:
+        values = values.astype(np.float32)
+    # On the float32 bit patterns without the sign (ordered as the magnitudes):
+    # one pass for the largest magnitude, one for the per-pixel test.
+    mag = np.bitwise_and(values.view(np.uint32), np.uint32(0x7FFFFFFF))
+    top = float(mag.max().view(np.float32))
+    if top > _HALF_MAX:
+        return "float", f"auto: float, max |value| {top:.6g} > half's {_HALF_MAX:g}"
+    # a channel in (0, 2^-14) <=> |bits| - 1 < bits(2^-14) - 1, 0 wrapping round to the top
+    rgb = mag[..., :3]
+    np.subtract(rgb, np.uint32(1), out=rgb)
+    low = np.minimum(np.minimum(rgb[..., 0], rgb[..., 1]), rgb[..., 2])
+    limit = np.uint32(np.float32(HALF_MIN_NORMAL).view(np.uint32) - 1)
+    share = np.count_nonzero(low < limit) / low.size
     if share > SUBNORMAL_SHARE:
         return "float", (f"auto: float, {100.0 * share:.3g} % of the pixels have values "
                          f"below half's smallest normal {HALF_MIN_NORMAL:.3g} "
                          f"(more than {100.0 * SUBNORMAL_SHARE:g} %)")
-    return "half", (f"auto: half, max |value| {max(hi, -lo):.6g} <= {_HALF_MAX:g}, "
+    return "half", (f"auto: half, max |value| {top:.6g} <= {_HALF_MAX:g}, "
                     f"{100.0 * share:.3g} % of the pixels below {HALF_MIN_NORMAL:.3g}")
 
 
