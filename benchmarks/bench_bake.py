@@ -5,6 +5,7 @@ Run on demand (never from the tests)::
     .venv/bin/python benchmarks/bench_bake.py                  # the full run (~5 min)
     .venv/bin/python benchmarks/bench_bake.py --cases earth --repeats 1
     .venv/bin/python benchmarks/bench_bake.py --json
+    .venv/bin/python benchmarks/bench_bake.py --timelapse --baseline REV --repeats 3
 
 Every measurement is a whole process, as a user runs it, timed by this
 script from start to exit, with that process's peak memory (its own
@@ -24,8 +25,13 @@ script from start to exit, with that process's peak memory (its own
 
 And, in one process: a **time-lapse** of ``--frames`` frames at 1024 x 512
 from cached tables (``bake_timelapse``), the mean cost of a frame after the
-first. Prints a markdown table; wall-clock times depend on the machine and
-its load, the ratios much less.
+first. ``--timelapse`` times only that, with this tree's EXRs at each
+precision (half, float, auto) and, with ``--baseline REV``, the package as of
+git revision REV (exported to a temporary folder and put first on
+PYTHONPATH), the runs alternated so that the machine's load affects all
+alike; it also reports each frame's EXR write and read time and size. Prints
+a markdown table; wall-clock times depend on the machine and its load, the
+ratios much less.
 """
 from __future__ import annotations
 
@@ -145,31 +151,104 @@ def _blender(out_dir: str) -> dict:
 
 
 _TIMELAPSE = r'''
-import datetime as dt, json, os, sys
+import datetime as dt, json, os, statistics, sys, time
 from skybake.core import bake as bk
+from skybake.core import exr
 out, cache = sys.argv[1], sys.argv[2]
 frames, W, H = int(sys.argv[3]), int(sys.argv[4]), int(sys.argv[5])
+precision = sys.argv[6] if len(sys.argv) > 6 and sys.argv[6] != "-" else None
 start = dt.datetime(2026, 6, 21, 5, 0, tzinfo=dt.timezone.utc)
 times = [start + dt.timedelta(minutes=30 * i) for i in range(frames)]
+extra = {"exr_precision": precision} if precision else {}
 req = bk.BakeRequest(when=times[0], latitude_deg=40.0, longitude_deg=0.0, width=W, height=H,
-                     output_exr=os.path.join(out, "tl", "x.exr"), make_dirs=True, cache_dir=cache)
+                     output_exr=os.path.join(out, "tl", "x.exr"), make_dirs=True, cache_dir=cache,
+                     **extra)
 bk.bake(bk.BakeRequest(when=times[0], width=64, height=32, cache_dir=cache))   # tables on disk
 bk.clear_model_cache()
+t0 = time.perf_counter()
 rs = bk.bake_timelapse(req, times, "frame_{:04d}.exr")
+wall = time.perf_counter() - t0
 per = [r.timings["total_s"] for r in rs]
-print("BENCH_JSON " + json.dumps({"first_s": per[0], "after_first_s": sum(per[1:]) / len(per[1:])}))
+paths = [r.exr_path for r in rs[1:]]
+t = time.perf_counter()
+for p in paths:
+    exr.read_exr(p)
+read_s = (time.perf_counter() - t) / len(paths)
+print("BENCH_JSON " + json.dumps({
+    "first_s": per[0], "after_first_s": sum(per[1:]) / len(per[1:]),
+    "median_after_first_s": statistics.median(per[1:]),
+    "wall_after_first_s": (wall - per[0]) / len(per[1:]),
+    "write_exr_s": statistics.mean(r.timings["write_exr_s"] for r in rs[1:]),
+    "read_exr_s": read_s,
+    "exr_bytes": float(statistics.mean(os.path.getsize(p) for p in paths)),
+    "precision": sorted({r.metadata.get("skybake.exr_precision", "float") for r in rs})}))
 '''
 
 
-def _timelapse(out_dir: str, frames: int) -> dict:
+def _timelapse(out_dir: str, frames: int, precision: str | None = None,
+               pythonpath: str | None = None) -> dict:
     cache = os.path.join(out_dir, "cache_tl")
+    env = dict(os.environ)
+    if pythonpath:
+        env["PYTHONPATH"] = pythonpath
     r = subprocess.run([sys.executable, "-c", _TIMELAPSE, out_dir, cache, str(frames),
-                        str(TIMELAPSE_SIZE[0]), str(TIMELAPSE_SIZE[1])],
-                       capture_output=True, text=True, timeout=3600)
+                        str(TIMELAPSE_SIZE[0]), str(TIMELAPSE_SIZE[1]), precision or "-"],
+                       capture_output=True, text=True, timeout=3600, env=env)
     line = [ln for ln in r.stdout.splitlines() if ln.startswith("BENCH_JSON ")]
     if r.returncode != 0 or not line:
         raise RuntimeError(f"time-lapse failed (rc {r.returncode}):\n{r.stderr[-3000:]}")
     return json.loads(line[-1][11:])
+
+
+def _export(rev: str, tmp: str, name: str) -> str:
+    """The package as of git revision ``rev``, importable as ``skybake`` from the
+    returned directory (for PYTHONPATH)."""
+    root = os.path.join(tmp, name)
+    os.makedirs(os.path.join(root, "skybake"))
+    archive = subprocess.run(["git", "-C", ROOT, "archive", rev], capture_output=True,
+                             check=True).stdout
+    subprocess.run(["tar", "-x", "-C", os.path.join(root, "skybake")], input=archive,
+                   check=True)
+    return root
+
+
+def timelapse_main(a: argparse.Namespace) -> int:
+    """``--timelapse``: the time-lapse alone, this tree at each EXR precision and,
+    with ``--baseline REV``, those revisions, the runs alternated."""
+    tmp = tempfile.mkdtemp(prefix="skybake-bench-tl-")
+    variants = [("this tree, --exr-precision auto", "auto", None),
+                ("this tree, --exr-precision half", "half", None),
+                ("this tree, --exr-precision float", "float", None)]
+    runs: dict[str, list[dict]] = {}
+    try:
+        for k, rev in enumerate(a.baseline or []):
+            variants.insert(k, (f"{rev} (float EXR)", None, _export(rev, tmp, f"rev{k}")))
+        for i in range(a.repeats):
+            for name, precision, path in variants:
+                print(f"[bench] time-lapse {i + 1}/{a.repeats}: {name} (load {_load()})",
+                      file=sys.stderr, flush=True)
+                runs.setdefault(name, []).append(_timelapse(tmp, a.frames, precision, path))
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    med = {n: {k: statistics.median(r[k] for r in rs) for k in rs[0]
+               if isinstance(rs[0][k], float)} | {"precision": rs[0]["precision"]}
+           for n, rs in runs.items()}
+    ref = med[variants[0][0]]["after_first_s"]
+    print(f"\nTime-lapse, {a.frames} frames at {TIMELAPSE_SIZE[0]}x{TIMELAPSE_SIZE[1]} from "
+          f"cached tables, in one process each, EXRs written; medians of {a.repeats} "
+          f"alternated runs; {platform.processor() or platform.machine()}, "
+          f"{os.cpu_count()} CPUs; load {_load()} at the end\n")
+    print(f"| variant | frame after the first | / {variants[0][0]} | with its plan | "
+          "EXR write | EXR read | EXR size | stored as |")
+    print("|---|---|---|---|---|---|---|---|")
+    for name, m in med.items():
+        print(f"| {name} | {m['after_first_s']:.3f} s | {m['after_first_s'] / ref:.2f} | "
+              f"{m['wall_after_first_s']:.3f} s | {1e3 * m['write_exr_s']:.1f} ms | "
+              f"{1e3 * m['read_exr_s']:.1f} ms | {m['exr_bytes'] / 2**20:.2f} MiB | "
+              f"{', '.join(m['precision'])} |")
+    if a.json:
+        print(json.dumps(runs, indent=2))
+    return 0
 
 
 def _load() -> str:
@@ -186,7 +265,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeats", type=int, default=2, help="runs of each measurement (median)")
     ap.add_argument("--frames", type=int, default=24, help="time-lapse frames (0: none)")
     ap.add_argument("--json", action="store_true", help="also print all numbers as JSON")
+    ap.add_argument("--timelapse", action="store_true",
+                    help="only the time-lapse, at each EXR precision (see --baseline)")
+    ap.add_argument("--baseline", metavar="REV", action="append",
+                    help="with --timelapse: also time git revision REV, alternated "
+                         "(repeatable; the first is the reference of the ratios)")
     a = ap.parse_args(argv)
+    if a.timelapse:
+        return timelapse_main(a)
     names = [c.strip() for c in a.cases.split(",") if c.strip()]
     bad = [c for c in names if c not in CASES]
     if bad:

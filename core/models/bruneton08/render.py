@@ -121,23 +121,72 @@ def _equal_runs(mu, min_len=8):
     n = mu.size
     if n < min_len:
         return 0
-    starts = np.flatnonzero(mu[1:] != mu[:-1]) + 1
-    k = starts.size + 1
-    length = n // k
-    if length < min_len or length * k != n:
+    length = int(np.argmax(mu != mu[0])) or n      # where the first run ends
+    if length < min_len or n % length:
         return 0
-    if not np.array_equal(starts, np.arange(1, k) * length):
+    m = mu.reshape(-1, length)
+    if not (np.all(m == m[:, :1]) and np.all(m[1:, 0] != m[:-1, 0])):
         return 0
-    return int(length)
+    return length
+
+
+class _RowGeometry:
+    """What the rows' mu and the camera radius fix, whatever the sun: the mu
+    interpolation cells of both grids, the rows that hit the ground, their
+    distance to it and, per albedo and projection, their T albedo / pi times
+    the projection (W, K) in float32. Kept with the tables for the last few
+    row sets (``row_geometry``), so that the frames of a time-lapse share it."""
+
+    def __init__(self, g, mg, mu_rows, r0, bottom):
+        rr = np.full_like(mu_rows, r0)
+        self.mu_cells = {id(g): g.mu_cell(rr, mu_rows)[1:]}
+        if mg is not None and id(mg) not in self.mu_cells:
+            self.mu_cells[id(mg)] = mg.mu_cell(rr, mu_rows)[1:]
+        self.hit = intersects_ground(rr, mu_rows, bottom)
+        self.ground_rows = np.flatnonzero(self.hit)
+        self.d_ground = np.zeros(mu_rows.size)
+        self.d_ground[self.ground_rows] = distance_to_bottom(rr[self.ground_rows],
+                                                             mu_rows[self.ground_rows], bottom)
+        self._projected: dict[tuple, np.ndarray] = {}
+
+    def ground_projection(self, depth, r0, mu_rows, bottom, albedo, P):
+        """(rows, W, K) float32: T(camera -> ground) albedo / pi x ``P`` of every row
+        (0 on the rows that do not hit the ground)."""
+        key = (albedo.tobytes(), P.shape, P.tobytes())
+        out = self._projected.get(key)
+        if out is None:
+            rows = self.ground_rows
+            fac = np.zeros((mu_rows.size, albedo.size))
+            if rows.size:
+                fac[rows] = _ground_factor(depth, r0, mu_rows[rows], bottom, albedo)[1]
+            out = (fac[:, :, None] * P[None]).astype(np.float32)
+            if len(self._projected) >= 2:
+                self._projected.pop(next(iter(self._projected)))
+            self._projected[key] = out
+        return out
+
+
+def row_geometry(tab: Tables, mu_rows: np.ndarray, r0: float, bottom: float) -> _RowGeometry:
+    """The :class:`_RowGeometry` of rows ``mu_rows`` seen from radius ``r0``, from
+    the tables' memo when these rows were seen before (keyed by their values)."""
+    memo = tab.__dict__.setdefault("_row_geometry", {})
+    key = (float(r0), mu_rows.size, mu_rows.tobytes())
+    hit = memo.get(key)
+    if hit is None:
+        hit = _RowGeometry(tab.grid, tab.mgrid, mu_rows, r0, bottom)
+        if len(memo) >= 4:
+            memo.pop(next(iter(memo)))
+        memo[key] = hit
+    return hit
 
 
 class _RowTables:
     """One table (MU*NU, C) at the mu of every row: values and differences along
     nu, channel by channel (C, R*NU), and the nu range each row allows."""
 
-    def __init__(self, grid, flat, mu_rows, r0, mu_s, dt):
+    def __init__(self, grid, flat, mu_rows, mu_cells, mu_s, dt):
         NU, C = grid.n_nu, flat.shape[1]
-        _, i_m, f_m = grid.mu_cell(np.full_like(mu_rows, r0), mu_rows)
+        i_m, f_m = mu_cells
         T = flat.reshape(-1, NU, C)
         f = f_m.astype(dt)[:, None, None]
         rt = T[i_m] * (1 - f) + T[i_m + 1] * f                          # (R, NU, C)
@@ -185,24 +234,21 @@ class _RowContext:
     numbers as the general path, in a different order.
     """
 
-    def __init__(self, mu_rows, g, mg, single_flat, multi_flat, phases, K, r0, mu_s, dt, depth,
-                 bottom, albedo, E_tab, P):
+    def __init__(self, mu_rows, geo, g, mg, single_flat, multi_flat, phases, K, r0, mu_s, dt,
+                 depth, bottom, albedo, E_tab, P):
         self.phases, self.K, self.r0, self.mu_s, self.dt = phases, K, r0, mu_s, dt
-        self.bottom, self.E_tab, self.P = bottom, E_tab, P
-        self.single = _RowTables(g, single_flat, mu_rows, r0, mu_s, dt) if phases else None
-        self.multi = (_RowTables(mg, multi_flat, mu_rows, r0, mu_s, dt)
+        self.bottom, self.E_tab = bottom, E_tab
+        self.single = (_RowTables(g, single_flat, mu_rows, geo.mu_cells[id(g)], mu_s, dt)
+                       if phases else None)
+        self.multi = (_RowTables(mg, multi_flat, mu_rows, geo.mu_cells[id(mg)], mu_s, dt)
                       if multi_flat is not None else None)
         self.shared_nu = (self.single is not None and self.multi is not None
                           and mg.n_nu == g.n_nu and mg.nu_map == g.nu_map)
         self.hit = np.zeros(mu_rows.size, dtype=bool)
         if E_tab is not None:
-            self.hit = intersects_ground(np.full_like(mu_rows, r0), mu_rows, bottom)
-            rows = np.flatnonzero(self.hit)
-            self.d_ground = np.zeros(mu_rows.size)
-            self.fac = np.zeros((mu_rows.size, albedo.size))
-            if rows.size:
-                self.d_ground[rows], self.fac[rows] = _ground_factor(depth, r0, mu_rows[rows],
-                                                                     bottom, albedo)
+            self.hit = geo.hit
+            self.d_ground = geo.d_ground
+            self.M = geo.ground_projection(depth, r0, mu_rows, bottom, albedo, P)
 
     def render(self, rows, nu):
         """Radiance (K, Rb * run), channel by channel, of rows ``rows`` (a slice of
@@ -241,8 +287,7 @@ class _RowContext:
         tabs, off = [], np.zeros(sel.size, dtype=np.int32)
         pos = 0
         for j in range(sel.size):
-            M = (self.fac[q[j]][:, None] * self.P).astype(np.float32)          # (W, K)
-            tabs.append(E[lo[j]:hi[j]] @ M)
+            tabs.append(E[lo[j]:hi[j]] @ self.M[q[j]])
             off[j] = pos - lo[j]
             pos += hi[j] - lo[j]
         Tg = np.concatenate(tabs, axis=0)
@@ -335,9 +380,11 @@ def render_sliced(atm: Atmosphere, tab: Tables, view_dirs: np.ndarray, sun_dir: 
     if run:
         # rows of an equirect texture: per-row tables, per-pixel work only in nu
         E_tab = _ground_irradiance_table(tab, a_sun) if ground else None
-        ctx = _RowContext(np.clip(view_dirs[::run, 2], -1.0, 1.0), g, mg, single_flat,
-                          multi_flat, tab.phase_groups, K, r0, mu_s, dt, depth=tab.depth,
-                          bottom=bottom, albedo=albedo, E_tab=E_tab, P=P)
+        mu_rows = np.clip(view_dirs[::run, 2], -1.0, 1.0)
+        geo = row_geometry(tab, mu_rows, r0, bottom)
+        ctx = _RowContext(mu_rows, geo, g, mg, single_flat, multi_flat, tab.phase_groups, K, r0,
+                          mu_s, dt, depth=tab.depth, bottom=bottom, albedo=albedo, E_tab=E_tab,
+                          P=P)
         nr = max(1, _ROW_BLOCK // run)
         for i in range(0, N // run, nr):
             rows = slice(i, min(i + nr, N // run))
