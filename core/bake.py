@@ -191,6 +191,22 @@ class _Grid:
     dirs: np.ndarray            # (H*W, 3) float64 unit vectors, row 0 = zenith; read-only
     solid_angle_row: np.ndarray  # (H,) sr per pixel of each row
     hits_ground: np.ndarray     # (H*W,) bool
+    chunk_memo: dict = dataclasses.field(default_factory=dict)   # see _chunks
+
+    def chunks(self, evaluate_ground: bool, rows_per_chunk: int) -> tuple[list, int]:
+        """``[(a, b, sel), ...]``: the pixels [a, b) of each chunk of rows and the
+        ones among them to evaluate (all, or those that do not hit the ground),
+        as a slice where they are one run; and their number. Kept per grid."""
+        key = (evaluate_ground, rows_per_chunk)
+        if key not in self.chunk_memo:
+            n = self.height * self.width
+            evaluate = np.ones(n, dtype=bool) if evaluate_ground else ~self.hits_ground
+            out = []
+            for r0 in range(0, self.height, rows_per_chunk):
+                a, b = r0 * self.width, min(self.height, r0 + rows_per_chunk) * self.width
+                out.append((a, b, _span(np.flatnonzero(evaluate[a:b]) + a)))
+            self.chunk_memo[key] = (out, int(evaluate.sum()))
+        return self.chunk_memo[key]
 
 
 def _grid(width, height, atm, altitude_m) -> _Grid:
@@ -245,9 +261,6 @@ def _render_sky(model, plan, grid: _Grid, sun_dir, progress, p0=0.1, p1=0.85,
     H, W = grid.height, grid.width
     n = H * W
     rgb = np.zeros((n, 3), dtype=np.float32)
-    evaluate = np.ones(n, dtype=bool) if plan.ground == "lit" else ~grid.hits_ground
-    if not evaluate_model:
-        evaluate = np.zeros(n, dtype=bool)
     k = np.ones(wl.size) if spectral_scale is None else np.asarray(spectral_scale, dtype=float)
     wopts = _weight_options(plan, "sky")
     rows_per_chunk = max(1, plan.chunk_directions // W)
@@ -258,10 +271,11 @@ def _render_sky(model, plan, grid: _Grid, sun_dir, progress, p0=0.1, p1=0.85,
     P = k[:, None] * _rgb_matrix(plan, "sky") if projected else None
     if projected:       # a few float32 channels per direction: larger chunks
         rows_per_chunk = max(rows_per_chunk, (1 << 20) // W)
-    for r0 in range(0, H, rows_per_chunk):
-        a, b = r0 * W, min(H, r0 + rows_per_chunk) * W
-        sel = _span(np.flatnonzero(evaluate[a:b]) + a)
-        v = grid.dirs[sel]
+    chunks, n_rays = grid.chunks(plan.ground == "lit", rows_per_chunk)
+    if not evaluate_model:
+        n_rays = 0
+    for _a, b, sel in chunks:
+        v = grid.dirs[sel] if evaluate_model else grid.dirs[:0]
         if v.shape[0] and projected:
             c = np.asarray(model.radiance_projected(v, sun_dir, plan.altitude_m, wl,
                                                     ground=plan.ground == "lit", projection=P,
@@ -290,7 +304,7 @@ def _render_sky(model, plan, grid: _Grid, sun_dir, progress, p0=0.1, p1=0.85,
     if plan.ground == "transparent":
         alpha = (~grid.hits_ground).astype(np.float32)
     stats = {"model_nonfinite_values": nonfinite, "model_negative_values": negative_model,
-             "model_rays": int(evaluate.sum())}
+             "model_rays": n_rays}
     return rgb, alpha, stats
 
 

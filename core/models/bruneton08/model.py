@@ -21,7 +21,7 @@ from ... import cache as cache_mod
 from ..base import Capabilities, Option, Precompute, SkyModel, cache_options
 from .precompute import precompute
 from .render import render, render_sliced
-from .single import phase_groups, single_scattering_table
+from .single import phase_groups, single_scattering_geometry, single_scattering_table
 from .tables import ENGINE_VERSION, Tables, TableSettings, tables_from_arrays, tables_to_arrays
 
 if TYPE_CHECKING:
@@ -254,11 +254,17 @@ class Bruneton08(SkyModel):
         atm = self.atmosphere
         co = atm.coefficients(tab.wavelengths_nm)
         r0 = np.array([atm.bottom_radius_m + float(altitude_m)])
-        single, _ = single_scattering_table(atm, tab.grid, r0, tab.depth, co.extinction,
-                                            co.scattering, [g[1] for g in phase_groups(atm)],
-                                            self.settings.ray_samples,
-                                            np.dtype(self.settings.dtype),
-                                            mu_s_values=[float(mu_s)])
+        args = (atm, tab.grid, r0, tab.depth, co.extinction, co.scattering,
+                [g[1] for g in phase_groups(atm)], self.settings.ray_samples)
+        # the rays and their sun paths do not depend on the sun: once per altitude
+        geometries = tab.__dict__.setdefault("_camera_geometry", {})
+        geo = geometries.get(key[0])
+        if geo is None:
+            geo = geometries[key[0]] = single_scattering_geometry(*args)
+            while len(geometries) > 2:
+                geometries.pop(next(iter(geometries)))
+        single, _ = single_scattering_table(*args, np.dtype(self.settings.dtype),
+                                            mu_s_values=[float(mu_s)], geometry=geo)
         if len(slices) >= 4:
             slices.pop(next(iter(slices)))
         slices[key] = single

@@ -139,7 +139,8 @@ def view_optical_depth(atm: Atmosphere, ext: np.ndarray, r: np.ndarray, mu: np.n
 def single_scattering_table(atm: Atmosphere, grid: Grid, r_nodes: np.ndarray,
                             depth: OpticalDepthTable, ext: np.ndarray, sca: np.ndarray,
                             group_idx: Sequence[Sequence[int]], n_samples: int, dt: npt.DTypeLike,
-                            mu_s_values: npt.ArrayLike | None = None
+                            mu_s_values: npt.ArrayLike | None = None,
+                            geometry: SingleGeometry | None = None
                             ) -> tuple[np.ndarray, RaySamples]:
     """Single scattering per phase group, (G, R, MU, MUS, NU, W), E_sun = 1, without the phase.
 
@@ -149,24 +150,20 @@ def single_scattering_table(atm: Atmosphere, grid: Grid, r_nodes: np.ndarray,
     (``sun_visibility``). ``r_nodes`` (R,) are the radii to compute at,
     ``mu_s_values`` (default: the grid's nodes) the sun zenith cosines.
     Also returns the ray geometry (s, ws, ri, mui, hit, tau_v) for the
-    gather of orders >= 2.
+    gather of orders >= 2. ``geometry``: :func:`single_scattering_geometry` of
+    these arguments, when the caller keeps it for several suns.
     """
+    geo = geometry or single_scattering_geometry(atm, grid, r_nodes, depth, ext, sca, group_idx,
+                                                 n_samples)
     W = ext.shape[1]
-    mu_n = grid.mu_nodes(r_nodes)
+    mu_n, r0, base32, sun = geo.mu_n, geo.r0, geo.base32, geo.sun
+    s, ri = geo.samples[0], geo.samples[2]
     mus_n = grid.mu_s_nodes() if mu_s_values is None else np.asarray(mu_s_values, float).ravel()
     nu_n = grid.nu_nodes()
-    s, ws, ri, mui, hit, _ = ray_samples(grid, r_nodes, mu_n, n_samples)
-    tau_v = view_optical_depth(atm, ext, r_nodes, mu_n, s)            # (R, MU, S, W)
-    rho = atm.densities(ri - atm.bottom_radius_m)                       # (C, R, MU, S)
     G = len(group_idx)
     out = np.zeros((G, len(r_nodes), grid.n_mu, len(mus_n), grid.n_nu, W), dtype=dt)
     if G == 0:
-        return out, (s, ws, ri, mui, hit, tau_v)
-    sig = np.stack([np.einsum("crms,cw->rmsw", rho[idx], sca[idx]) for idx in group_idx])
-    base = sig * (np.exp(-tau_v) * ws[..., None])[None]               # (G, R, MU, S, W)
-    r0 = r_nodes[:, None, None, None]
-    sun = SunPaths(depth, ri[:, :, None, :], atm.sun_angular_radius_rad)      # (R, MU, 1, S)
-    base32 = base.astype(np.float32)
+        return out, geo.samples
 
     def one(k):
         mu_s = mus_n[k]
@@ -178,4 +175,33 @@ def single_scattering_table(atm: Atmosphere, grid: Grid, r_nodes: np.ndarray,
         out[:, :, :, k, :, :] = np.einsum("grmsw,rmnsw->grmnw", base32, tsun)
 
     for_each(one, range(len(mus_n)))
-    return out, (s, ws, ri, mui, hit, tau_v)
+    return out, geo.samples
+
+
+class SingleGeometry:
+    """What single scattering at radii ``r_nodes`` needs whatever the sun: the
+    view zenith nodes ``mu_n``, the ray samples (s, ws, ri, mui, hit, tau_v),
+    sigma_g exp(-tau_v) ws per phase group in float32 (``base32``) and the
+    sun paths from every sample (``sun``)."""
+
+    def __init__(self, mu_n, r0, samples, base32, sun):
+        self.mu_n, self.r0, self.samples, self.base32, self.sun = mu_n, r0, samples, base32, sun
+
+
+def single_scattering_geometry(atm: Atmosphere, grid: Grid, r_nodes: np.ndarray,
+                               depth: OpticalDepthTable, ext: np.ndarray, sca: np.ndarray,
+                               group_idx: Sequence[Sequence[int]],
+                               n_samples: int) -> SingleGeometry:
+    """The sun-independent part of :func:`single_scattering_table`."""
+    mu_n = grid.mu_nodes(r_nodes)
+    s, ws, ri, mui, hit, _ = ray_samples(grid, r_nodes, mu_n, n_samples)
+    tau_v = view_optical_depth(atm, ext, r_nodes, mu_n, s)            # (R, MU, S, W)
+    samples = (s, ws, ri, mui, hit, tau_v)
+    r0 = r_nodes[:, None, None, None]
+    if not len(group_idx):
+        return SingleGeometry(mu_n, r0, samples, None, None)
+    rho = atm.densities(ri - atm.bottom_radius_m)                       # (C, R, MU, S)
+    sig = np.stack([np.einsum("crms,cw->rmsw", rho[idx], sca[idx]) for idx in group_idx])
+    base = sig * (np.exp(-tau_v) * ws[..., None])[None]               # (G, R, MU, S, W)
+    sun = SunPaths(depth, ri[:, :, None, :], atm.sun_angular_radius_rad)      # (R, MU, 1, S)
+    return SingleGeometry(mu_n, r0, samples, base.astype(np.float32), sun)
