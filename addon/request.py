@@ -91,7 +91,7 @@ def build_request(scene: bpy.types.Scene, **overrides) -> BakeRequest:
         ground_albedo=float(s.ground_albedo) if s.use_ground_albedo else None,
         sun_disc=bool(s.sun_disc), ground=s.ground,
         output_exr=None, output_png=None, cache_dir=cache_dir(), use_cache=True,
-        make_dirs=True,
+        make_dirs=True, exr_precision="float",      # the world shows the texels as baked
     )
     fields.update(overrides)
     return BakeRequest(**fields)

@@ -162,7 +162,7 @@ def single_scattering_table(atm: Atmosphere, grid: Grid, r_nodes: np.ndarray,
     nu_n = grid.nu_nodes()
     G = len(group_idx)
     out = np.zeros((G, len(r_nodes), grid.n_mu, len(mus_n), grid.n_nu, W), dtype=dt)
-    if G == 0:
+    if sun is None or base32 is None:          # no phase group
         return out, geo.samples
 
     def one(k):
@@ -184,7 +184,8 @@ class SingleGeometry:
     sigma_g exp(-tau_v) ws per phase group in float32 (``base32``) and the
     sun paths from every sample (``sun``)."""
 
-    def __init__(self, mu_n, r0, samples, base32, sun):
+    def __init__(self, mu_n: np.ndarray, r0: np.ndarray, samples: RaySamples,
+                 base32: np.ndarray | None, sun: SunPaths | None) -> None:
         self.mu_n, self.r0, self.samples, self.base32, self.sun = mu_n, r0, samples, base32, sun
 
 
