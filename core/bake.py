@@ -59,6 +59,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from . import output
+from .output import RADIOMETRIC_SCALE
 from .request import (
     DEFAULT_LATITUDE_DEG,
     DEFAULT_LONGITUDE_DEG,
@@ -85,18 +87,6 @@ __all__ = ["BakeRequest", "BakeResult", "SunLamp", "RequestError", "bake", "bake
            "timelapse_requests", "build_model", "clear_model_cache", "DEFAULT_MODEL",
            "DEFAULT_WHEN", "DEFAULT_LATITUDE_DEG", "DEFAULT_LONGITUDE_DEG", "SUN_ANGLE_DEG",
            "LIMB_DARKENING_U", "RADIOMETRIC_SCALE"]
-
-#: The EXR header's statement of the texture's radiometric scale.
-RADIOMETRIC_SCALE = (
-    "Scene-linear RGB of the colour space named in 'colorspace'. Each texel is radiance in "
-    "W m^-2 sr^-1 weighted by the CIE 1931 colour matching functions: the luminance Y of the "
-    "RGB triple = integral L(lambda) ybar(lambda) dlambda = luminance / 683 lm W^-1 "
-    "('Blender watts'), times skybake.scale_factor = 2^exposure_ev. The Sun lamp strength "
-    "skybake.sun_lamp_strength_w_m2 is the solar irradiance normal to the sun after "
-    "atmospheric transmittance (illuminance / 683 lm W^-1, W m^-2) on the same scale and "
-    "factor, with colour skybake.sun_lamp_color of luminance 1: world strength 1 plus that "
-    "lamp reproduce the modelled sky and sun.")
-
 
 # ---------------------------------------------------------------------------
 # Results
@@ -174,41 +164,6 @@ def build_model(plan: Plan, request: BakeRequest,
 
 
 # ---------------------------------------------------------------------------
-# Outputs: checked before any work is done
-# ---------------------------------------------------------------------------
-
-def _check_output_path(path: str, make_dirs: bool, field: str) -> None:
-    """Fail early (OutputPathError, a ValueError) if ``path`` cannot be written."""
-    import errno
-
-    from .exr import OutputPathError
-    full = os.path.abspath(path)
-    if os.path.isdir(full):
-        raise OutputPathError(errno.EISDIR, f"{field} is a directory", path)
-    d = os.path.dirname(full)
-    probe = d
-    while not os.path.exists(probe):
-        if not make_dirs:
-            raise OutputPathError(errno.ENOENT, f"{field}: directory {d!r} does not exist", path)
-        probe = os.path.dirname(probe)
-    if not os.path.isdir(probe):
-        raise OutputPathError(errno.ENOTDIR, f"{field}: {probe!r} is not a directory", path)
-    if not os.access(probe, os.W_OK | os.X_OK):
-        raise OutputPathError(errno.EACCES, f"{field}: directory {probe!r} is not writable", path)
-    if os.path.exists(full) and not os.access(full, os.W_OK) and not os.access(d, os.W_OK):
-        raise OutputPathError(errno.EACCES, f"{field} is not writable", path)
-
-
-def _ensure_dir(path: str) -> None:
-    from .exr import OutputPathError
-    d = os.path.dirname(os.path.abspath(path))
-    try:
-        os.makedirs(d, exist_ok=True)
-    except OSError as e:
-        raise OutputPathError(e.errno, f"cannot create directory {d!r}: {e.strerror}", path) from e
-
-
-# ---------------------------------------------------------------------------
 # Colour
 # ---------------------------------------------------------------------------
 
@@ -231,15 +186,32 @@ def _weight_options(plan, kind: str) -> dict:
 class _Grid:
     width: int
     height: int
-    dirs: np.ndarray            # (H*W, 3) float64, row 0 = zenith
+    dirs: np.ndarray            # (H*W, 3) float64 unit vectors, row 0 = zenith; read-only
     solid_angle_row: np.ndarray  # (H,) sr per pixel of each row
     hits_ground: np.ndarray     # (H*W,) bool
+    chunk_memo: dict = dataclasses.field(default_factory=dict)   # see _chunks
+
+    def chunks(self, evaluate_ground: bool, rows_per_chunk: int) -> tuple[list, int]:
+        """``[(a, b, sel), ...]``: the pixels [a, b) of each chunk of rows and the
+        ones among them to evaluate (all, or those that do not hit the ground),
+        as a slice where they are one run; and their number. Kept per grid."""
+        key = (evaluate_ground, rows_per_chunk)
+        if key not in self.chunk_memo:
+            n = self.height * self.width
+            evaluate = np.ones(n, dtype=bool) if evaluate_ground else ~self.hits_ground
+            out = []
+            for r0 in range(0, self.height, rows_per_chunk):
+                a, b = r0 * self.width, min(self.height, r0 + rows_per_chunk) * self.width
+                out.append((a, b, _span(np.flatnonzero(evaluate[a:b]) + a)))
+            self.chunk_memo[key] = (out, int(evaluate.sum()))
+        return self.chunk_memo[key]
 
 
 def _grid(width, height, atm, altitude_m) -> _Grid:
     from . import equirect
     from .geometry import intersects_ground
     dirs = equirect.directions(width, height).reshape(-1, 3)
+    dirs.flags.writeable = False        # handed to the models for every frame
     sa = equirect.solid_angles(width, height)[:, 0].copy()
     # The ground test depends only on the view zenith: compute it per row.
     mu_rows = dirs.reshape(height, width, 3)[:, 0, 2]
@@ -247,6 +219,30 @@ def _grid(width, height, atm, altitude_m) -> _Grid:
                                             atm.bottom_radius_m), dtype=bool)
     hits = np.repeat(hit_rows, width)
     return _Grid(width, height, dirs, sa, hits)
+
+
+def _span(sel: np.ndarray) -> slice | np.ndarray:
+    """``sel`` (ascending indices) as a slice where it is one run, so that
+    reading and writing through it copies nothing."""
+    if sel.size and sel[-1] - sel[0] + 1 == sel.size:
+        return slice(int(sel[0]), int(sel[-1]) + 1)
+    return sel
+
+
+_RGB_MATRICES: collections.OrderedDict[tuple, np.ndarray] = collections.OrderedDict()
+
+
+def _rgb_matrix(plan, kind: str) -> np.ndarray:
+    """``colour.spectral_to_rgb_matrix`` (W, 3) of the plan's wavelengths, colour
+    space and weights (``kind``: 'sky' or 'sun'), computed once per combination."""
+    from . import colour
+    key = (tuple(plan.wavelengths_nm), plan.colorspace, plan.atmosphere_hash, kind)
+    if key not in _RGB_MATRICES:
+        _RGB_MATRICES[key] = colour.spectral_to_rgb_matrix(
+            plan.wavelengths_nm, plan.colorspace, **_weight_options(plan, kind))
+        while len(_RGB_MATRICES) > 8:
+            _RGB_MATRICES.popitem(last=False)
+    return _RGB_MATRICES[key]
 
 
 # ---------------------------------------------------------------------------
@@ -263,9 +259,6 @@ def _render_sky(model, plan, grid: _Grid, sun_dir, progress, p0=0.1, p1=0.85,
     H, W = grid.height, grid.width
     n = H * W
     rgb = np.zeros((n, 3), dtype=np.float32)
-    evaluate = np.ones(n, dtype=bool) if plan.ground == "lit" else ~grid.hits_ground
-    if not evaluate_model:
-        evaluate = np.zeros(n, dtype=bool)
     k = np.ones(wl.size) if spectral_scale is None else np.asarray(spectral_scale, dtype=float)
     wopts = _weight_options(plan, "sky")
     rows_per_chunk = max(1, plan.chunk_directions // W)
@@ -273,25 +266,27 @@ def _render_sky(model, plan, grid: _Grid, sun_dir, progress, p0=0.1, p1=0.85,
     negative_model = 0
     # Models linear in their tables (projection "tables") project them to RGB first.
     projected = model.projection == "tables"
-    P = k[:, None] * colour.spectral_to_rgb_matrix(wl, plan.colorspace, **wopts) \
-        if projected else None
+    P = k[:, None] * _rgb_matrix(plan, "sky") if projected else None
     if projected:       # a few float32 channels per direction: larger chunks
         rows_per_chunk = max(rows_per_chunk, (1 << 20) // W)
-    for r0 in range(0, H, rows_per_chunk):
-        a, b = r0 * W, min(H, r0 + rows_per_chunk) * W
-        sel = np.flatnonzero(evaluate[a:b]) + a
-        if sel.size and projected:
-            c = np.asarray(model.radiance_projected(grid.dirs[sel], sun_dir, plan.altitude_m, wl,
-                                                    ground=plan.ground == "lit", projection=P),
-                           dtype=np.float32)
+    chunks, n_rays = grid.chunks(plan.ground == "lit", rows_per_chunk)
+    if not evaluate_model:
+        n_rays = 0
+    for _a, b, sel in chunks:
+        v = grid.dirs[sel] if evaluate_model else grid.dirs[:0]
+        if v.shape[0] and projected:
+            c = np.asarray(model.radiance_projected(v, sun_dir, plan.altitude_m, wl,
+                                                    ground=plan.ground == "lit", projection=P,
+                                                    unit_dirs=True), dtype=np.float32)
             bad = ~np.isfinite(c)
             if bad.any():
                 nonfinite += int(bad.sum())
                 c = np.where(bad, np.float32(0.0), c)
             rgb[sel] = c
-        elif sel.size:
-            L = np.asarray(model.radiance(grid.dirs[sel], sun_dir, plan.altitude_m, wl,
-                                          ground=plan.ground == "lit"), dtype=np.float64) * k
+        elif v.shape[0]:
+            L = np.asarray(model.radiance(v, sun_dir, plan.altitude_m, wl,
+                                          ground=plan.ground == "lit", unit_dirs=True),
+                           dtype=np.float64) * k
             bad = ~np.isfinite(L)
             if bad.any():
                 nonfinite += int(bad.sum())
@@ -307,7 +302,7 @@ def _render_sky(model, plan, grid: _Grid, sun_dir, progress, p0=0.1, p1=0.85,
     if plan.ground == "transparent":
         alpha = (~grid.hits_ground).astype(np.float32)
     stats = {"model_nonfinite_values": nonfinite, "model_negative_values": negative_model,
-             "model_rays": int(evaluate.sum())}
+             "model_rays": n_rays}
     return rgb, alpha, stats
 
 
@@ -323,16 +318,19 @@ def _preview_ev(rgb_sky, grid, space) -> float:
     """Automatic PNG exposure (EV) that maps the upper hemisphere's log-average
     luminance to :data:`PREVIEW_KEY` (Reinhard et al. 2002, eq. 1 'key')."""
     from . import colour
-    W = grid.width
-    up = grid.dirs[:, 2] > 0.0
+    H, W = grid.height, grid.width
+    up = grid.dirs.reshape(H, W, 3)[:, 0, 2] > 0.0        # rows above the horizon
     if not up.any():
         return 0.0
-    y = np.maximum(colour.rgb_luminance(rgb_sky[up].astype(np.float64), space), 0.0)
-    w = np.repeat(grid.solid_angle_row, W)[up]
+    rows = _span(np.flatnonzero(up))
+    y = colour.rgb_luminance(rgb_sky.reshape(H, W, -1)[rows, :, :3], space).astype(np.float64)
+    np.maximum(y, 0.0, out=y)
     if not np.any(y > 0):
         return 0.0
     floor = max(float(y.max()) * 1e-6, 1e-30)
-    key = math.exp(float(np.sum(w * np.log(np.maximum(y, floor))) / np.sum(w)))
+    w = grid.solid_angle_row[rows]
+    log_rows = np.log(np.maximum(y, floor)).sum(axis=1)
+    key = math.exp(float(w @ log_rows) / (float(np.sum(w)) * W))
     return float(np.clip(math.log2(PREVIEW_KEY / key), -40.0, 40.0))
 
 
@@ -340,64 +338,9 @@ def _preview_ev(rgb_sky, grid, space) -> float:
 # Bake
 # ---------------------------------------------------------------------------
 
-def _metadata(plan, request, lamp, scale, preview_ev, moon, stats) -> dict:
-    from . import __version__, exposure
-    m = {
-        "skybake.version": __version__,
-        "skybake.model": plan.model,
-        "skybake.model_citation": plan.model_citation or plan.model,
-        "skybake.preset": plan.preset,
-        "skybake.atmosphere": plan.atmosphere_name,
-        "skybake.atmosphere_hash": plan.atmosphere_hash,
-        "skybake.constituents": ", ".join(plan.constituents) or "none",
-        "skybake.wavelengths_nm": [float(w) for w in plan.wavelengths_nm],
-        "skybake.colour_method": plan.colour_method,
-        "skybake.units": "RGB radiance, W m^-2 sr^-1 (luminance / 683 lm W^-1) x scale_factor",
-        "skybake.radiometric_scale": RADIOMETRIC_SCALE,
-        "skybake.scale_factor": float(scale),
-        "skybake.exposure_ev": float(request.exposure_ev),
-        "skybake.preview_exposure_ev": float(preview_ev),
-        "skybake.frame": "Blender world: +X east, +Y north, +Z up; equirectangular as the "
-                         "Environment Texture node, row 0 = zenith, u = 1/2 - atan2(y, x)/(2 pi)",
-        "skybake.sun_direction": [float(x) for x in lamp.direction],
-        "skybake.sun_direction_xyz": " ".join(repr(float(x)) for x in lamp.direction),
-        "skybake.solar_irradiance_factor": float(plan.solar_irradiance_factor),
-        "skybake.sun_elevation_deg": float(plan.sun_elevation_deg),
-        "skybake.sun_azimuth_deg": float(plan.sun_azimuth_deg),
-        "skybake.sun_source": plan.sun_source,
-        "skybake.sun_lamp_strength_w_m2": float(lamp.irradiance_w_m2),
-        "skybake.sun_irradiance_w_m2": float(lamp.physical_irradiance_w_m2),
-        "skybake.sun_lamp_color": [float(c) for c in lamp.color],
-        "skybake.sun_angle_rad": float(lamp.angle_rad),
-        "skybake.sun_disc_in_texture": int(lamp.in_texture),
-        "skybake.limb_darkening": f"I(mu)/I(1) = 1 - {LIMB_DARKENING_U} (1 - mu)"
-                                  if lamp.in_texture else "none (no disc in texture)",
-        "skybake.ground": plan.ground,
-        "skybake.north_offset_deg": float(plan.north_offset_deg),
-        "skybake.camera_altitude_m": float(plan.altitude_m),
-        "skybake.latitude_deg": float(request.latitude_deg),
-        "skybake.longitude_deg": float(request.longitude_deg),
-        "skybake.site_elevation_m": float(request.elevation_m),
-        "skybake.cache_key": plan.cache["key"],
-    }
-    if plan.when_utc:
-        m["skybake.time_utc"] = plan.when_utc
-    if plan.turbidity is not None:
-        m["skybake.turbidity"] = float(plan.turbidity)
-    if plan.ground_albedo is not None:
-        m["skybake.ground_albedo_mean"] = float(plan.ground_albedo)
-    if plan.model_options:
-        m["skybake.model_options"] = repr(plan.model_options)
-    if plan.night is not None:
-        from . import night
-        m.update(night.metadata(plan, moon, stats))
-    m.update(exposure.metadata(stats))
-    return m
-
-
 def _bake_one(request, plan, model, grid, progress, keep_image=True, p0=0.1) -> BakeResult:
     """Everything after the model is built: sky, sun, outputs."""
-    from . import exposure, exr
+    from . import exposure
     timings = {}
     t = time.perf_counter()
     sun_dir = np.asarray(plan.sun_direction, dtype=np.float64)
@@ -447,33 +390,15 @@ def _bake_one(request, plan, model, grid, progress, keep_image=True, p0=0.1) -> 
     image = image.reshape(grid.height, grid.width, -1)
     timings["sun_s"] = time.perf_counter() - t
 
-    meta = _metadata(plan, request, lamp, scale, preview_ev, moon, stats)
+    meta = output.metadata(plan, request, lamp, scale, preview_ev, moon, stats)
     if progress:
         progress(0.9, "writing")
-    t = time.perf_counter()
-    if request.output_exr:
-        if request.make_dirs:
-            _ensure_dir(request.output_exr)
-        exr.write_exr(request.output_exr, image, metadata=meta, colorspace=plan.colorspace)
-    timings["write_exr_s"] = time.perf_counter() - t
-    t = time.perf_counter()
-    if request.output_png:
-        if request.make_dirs:
-            _ensure_dir(request.output_png)
-        exr.write_png_preview(request.output_png, image[..., :3], exposure_ev=preview_ev)
-    timings["write_png_s"] = time.perf_counter() - t
+    output.write(request, plan, image, meta, stats, preview_ev, timings)
     if progress:
         progress(1.0, "done")
     return BakeResult(exr_path=request.output_exr, png_path=request.output_png, sun=lamp,
                       timings=timings, metadata=meta, plan=plan,
                       image=image if keep_image else None, stats=stats, moon=moon)
-
-
-def _preflight(request):
-    for field in ("output_exr", "output_png"):
-        v = getattr(request, field)
-        if v:
-            _check_output_path(v, request.make_dirs, field)
 
 
 def bake(request: BakeRequest, progress: Callable[[float, str], None] | None = None) -> BakeResult:
@@ -496,7 +421,7 @@ def bake(request: BakeRequest, progress: Callable[[float, str], None] | None = N
         progress(0.0, "plan")
     t = time.perf_counter()
     p = make_plan(request, probe_cache=False)
-    _preflight(request)
+    output.preflight(request)
     t_plan = time.perf_counter() - t
     if progress:
         progress(0.02, "model")
@@ -573,7 +498,7 @@ def bake_timelapse(request: BakeRequest, times: Iterable[_dt.datetime],
     for i, r in enumerate(frames):
         try:
             plans.append(make_plan(r, probe_cache=False))
-            _preflight(r)
+            output.preflight(r)
         except ValueError as e:
             raise type(e)(f"times[{i}] ({r.when.isoformat() if r.when else ''}): {e}") from None
 
