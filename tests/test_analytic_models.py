@@ -315,7 +315,9 @@ def test_hosek_dataset_is_small_and_complete():
     import os
     assert os.path.getsize(HOSEK_EARTH) < 200_000
     ds = hos.load_dataset(HOSEK_EARTH)
-    assert ds.meta["source"] == "reference" and ds.meta["preset"] == "earth"
+    # fitted to the Bruneton 08 engine with ground-level tables (docs/analytic_models.md)
+    assert ds.meta["source"] == "bruneton08" and ds.meta["preset"] == "earth"
+    assert ds.meta["source_options"] == {"altitude_slice": True}
     for T in (2.0, 3.0, 6.0):
         assert T in ds.turbidities
     assert ds.albedos[0] == 0.0 and ds.albedos[-1] == 1.0
@@ -418,8 +420,8 @@ def test_hosek_regenerated_at_low_resolution_reproduces_the_committed_fit(earth)
 
 
 #: Refit from a seventh of the samples vs the committed fit, RMS over the dome at sun
-#: 5-75 deg (measured 9-22 %; the committed fit's own error at T = 3 is ~11 %).
-REGEN_RMS_TOLERANCE = 0.25
+#: 5-75 deg (measured 4-10 %; the committed fit's own error at T = 3 is ~11 %).
+REGEN_RMS_TOLERANCE = 0.15
 
 
 def _save_tmp(ds):

@@ -18,8 +18,10 @@ Wilkie blend the coefficients, which mixes different local optima of
 independent nonlinear fits into wrong, even negative, skies).
 
 The coefficients are NOT Hosek & Wilkie's: ``python -m skybake.evaluation.fit hosek``
-fits them, the way they fitted theirs to a path tracer, to Skybake's own
-reference solver for a given preset (committed: ``core/data/hosek_<preset>.npz``).
+fits them, the way they fitted theirs to a path tracer, to one of Skybake's own
+physical models for a given preset (committed: ``core/data/hosek_<preset>.npz``;
+earth fitted to the Bruneton 08 engine, mars to the reference solver; the
+dataset's ``meta`` names its source, docs/analytic_models.md).
 What is fitted per band is the radiance divided by the top-of-atmosphere
 solar irradiance of that band (sr^-1); evaluation interpolates it linearly
 in wavelength between bands and multiplies by the atmosphere's solar
@@ -245,7 +247,7 @@ def find_dataset(atmosphere: Atmosphere, dataset: str | None = None) -> tuple[Ho
 
 
 class Hosek12(DomeFit):
-    """Hosek-Wilkie 2012 formula with coefficients fitted to Skybake's reference solver.
+    """Hosek-Wilkie 2012 formula with coefficients fitted to Skybake's physical models.
 
     Options: ``turbidity`` (default ``atmosphere.turbidity()``; must lie in
     the dataset's fitted range, 1-10 for the committed earth fit);
@@ -257,14 +259,14 @@ class Hosek12(DomeFit):
     label = 'Hosek-Wilkie 2012'
     citation = ("L. Hosek, A. Wilkie, An Analytic Model for Full Spectral Sky-Dome "
                 "Radiance, ACM TOG 31(4), 95:1-95:9, 2012 (coefficients refitted to "
-                "Skybake's reference solver)")
+                "Skybake's own physical models)")
     capabilities = Capabilities(
         min_sun_elevation_deg=0.0, max_altitude_m=1000.0, multiple_scattering=True,
-        notes="Hosek-Wilkie formula fitted per band to the reference solver across sun "
+        notes="Hosek-Wilkie formula fitted per band to Skybake's physical models across sun "
               "elevation, turbidity and albedo; ground-level observer; ground below the "
               "horizon is Lambertian lit by this sky and the sun.")
 
-    summary = "Hosek-Wilkie 2012 spectral sky dome, coefficients fitted to the reference"
+    summary = "Hosek-Wilkie 2012 spectral sky dome, coefficients fitted to our own models"
     options_spec = (
         Option("turbidity", "float", None, "Linke turbidity (null: the atmosphere's); must "
                "also lie in the dataset's fitted range (1-10 for earth)", lo=1.0, hi=64.0,
