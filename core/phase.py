@@ -114,20 +114,23 @@ class CornetteShanks:
         return {"type": "cornette-shanks", "g": self.g}
 
 
-def gauss_legendre_peaked(g: float, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Quadrature nodes/weights on mu in [-1, 1] that resolve a forward peak.
+def gauss_legendre_peaked(g: float, n: int, lower: float = -1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Quadrature nodes/weights on mu in [lower, 1] that resolve a forward peak.
 
     Substitutes mu = 1 - (1-g)^2 ... via a geometric map so that the nodes
-    cluster near mu = 1 with the peak width (1 - g); exact for polynomials
-    when g = 0. Returns ``(mu, w)`` with sum(w) = 2.
+    cluster near mu = 1 with the peak width (1 - g); plain Gauss-Legendre,
+    exact for polynomials, when g < 0.5. Returns ``(mu, w)`` with sum(w) =
+    1 - lower (2 on [-1, 1]).
     """
     x, w = np.polynomial.legendre.leggauss(n)
     g = max(float(g), 0.0)
     if g < 0.5:
-        return x, w
+        if lower == -1.0:
+            return x, w
+        return lower + (1.0 - lower) * 0.5 * (x + 1.0), w * (1.0 - lower) * 0.5
     # t in [0, 1] -> s = log(1 - mu + eps) uniform: dense near mu = 1.
     eps = max((1.0 - g) ** 2, 1e-12)
-    a, b = np.log(eps), np.log(2.0 + eps)
+    a, b = np.log(eps), np.log(1.0 - lower + eps)
     t = 0.5 * (x + 1.0)
     s = a + (b - a) * t
     one_minus_mu = np.exp(s) - eps

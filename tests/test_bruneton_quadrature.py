@@ -125,20 +125,21 @@ def test_interp_mu_s_is_exact_for_a_log_cubic_and_stays_between_the_nodes():
     np.testing.assert_allclose(interp_mu_s(v0, np.array([0.25])), blend_mu_s(1.0, 2.0, 0.25))
 
 
-def test_gather_blend_is_the_geometric_blend():
+def test_geometric_blend_in_float32_as_the_gather_uses_it():
+    """The gather blends float32 J between mu_s nodes with ``blend_mu_s``."""
     rng = np.random.default_rng(3)
     lo = rng.uniform(0.0, 2.0, (64, 5)).astype(np.float32)
     hi = rng.uniform(0.0, 2.0, (64, 5)).astype(np.float32)
     lo[::7] = 0.0                                                # linear where one is 0
     f = rng.uniform(0.0, 1.0, (64, 1)).astype(np.float32)
     want = blend_mu_s(lo.astype(np.float64), hi.astype(np.float64), f.astype(np.float64))
-    a, b = lo.copy(), hi.copy()
-    multiple._geometric_blend(a, b, f)
+    a = blend_mu_s(lo, hi, f)
+    assert a.dtype == np.float32
     np.testing.assert_allclose(a, want, rtol=2e-6, atol=1e-7)
     # huge optical depths: node values 1e-44 and 1e30 (their ratio overflows float32)
     a = np.array([[1e-44, 1e30, 1e-44]], dtype=np.float32)
     b = np.array([[1e30, 1e-44, 1e30]], dtype=np.float32)
-    multiple._geometric_blend(a, b, np.array([[0.0, 0.5, 1.0]], dtype=np.float32))
+    a = blend_mu_s(a, b, np.array([[0.0, 0.5, 1.0]], dtype=np.float32))
     assert np.all(np.isfinite(a)) and a[0, 0] == pytest.approx(1e-44, rel=0.05)
     assert a[0, 2] == pytest.approx(1e30, rel=1e-5) and 1e-44 < a[0, 1] < 1e30
 

@@ -46,7 +46,7 @@ Departures from 2017, and what each is for:
    night). On the same grid size the angle mappings took the earth-hazy sky
    from 4.5-12 % to 0.3-2.4 % RMS of the reference (docs/bruneton_accuracy.md).
    Between mu_s nodes orders >= 2 are interpolated geometrically in the
-   gather (``multiple._geometric_blend``) and by a cubic in log radiance in
+   gather (``tables.blend_mu_s``) and by a cubic in log radiance in
    the lookup (``tables.interp_mu_s``); the density quadrature splits its
    polar and azimuth nodes where the horizon crosses it
    (``multiple.horizon_split_polar``, ``horizon_split_azimuths``). Against

@@ -30,6 +30,7 @@ from ... import phase as phase_mod
 from ...geometry import distance_to_bottom, intersects_ground
 from .mappings import lerp_index
 from .parallel import for_each
+from .tables import blend_mu_s
 from .transmittance import transmittance_to_ground
 
 if TYPE_CHECKING:
@@ -89,16 +90,6 @@ class DensityOperator:
         self.up_w = np.where(self.src_mu > 0, self.src_mu, 0.0) * self.src_w
 
 
-def _peaked_on(a: float, g: float, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Gauss-Legendre nodes on cos(angle) in [a, 1], dense towards 1 with the width
-    (1 - g)^2 of a forward peak (``phase.gauss_legendre_peaked`` on [-1, 1])."""
-    x, w = np.polynomial.legendre.leggauss(n)
-    eps = max((1.0 - g) ** 2, 1e-12)
-    lo, hi = np.log(eps), np.log(1.0 - a + eps)
-    s = lo + (hi - lo) * 0.5 * (x + 1.0)
-    return 1.0 - (np.exp(s) - eps), w * np.exp(s) * (hi - lo) * 0.5
-
-
 def horizon_split_polar(g: float, n: int, sin_s: float) -> tuple[np.ndarray, np.ndarray]:
     """Polar nodes cos(angle to the sun) on [-1, 1] and weights (sum 2), in pieces
     split at +-sin(sun zenith): the horizon's directions lie in that band (and on
@@ -118,8 +109,8 @@ def horizon_split_polar(g: float, n: int, sin_s: float) -> tuple[np.ndarray, np.
     cnt[int(np.argmax(cnt))] += n - int(cnt.sum())
     xs, ws = [], []
     for (a, b), m in zip(zip(br[:-1], br[1:], strict=True), cnt, strict=True):
-        if b >= 1.0 and g >= 0.5:
-            x, w = _peaked_on(a, g, int(m))
+        if b >= 1.0:                 # the sun's piece: graded for a peaked phase
+            x, w = phase_mod.gauss_legendre_peaked(g, int(m), lower=a)
         else:
             x, w = np.polynomial.legendre.leggauss(int(m))
             x, w = a + (b - a) * 0.5 * (x + 1.0), w * (b - a) * 0.5
@@ -264,25 +255,6 @@ def gather_weights(atm: Atmosphere, sca: np.ndarray, group_idx: Sequence[Sequenc
                            for idx in group_idx], axis=-1).astype(np.float32)
 
 
-def _geometric_blend(lo: np.ndarray, hi: np.ndarray, f: np.ndarray) -> None:
-    """J between two mu_s nodes into ``lo``, in place: lo (hi / lo)^f where both are
-    positive, as ``tables.blend_mu_s`` (the sky falls exponentially with the sun
-    below the horizon, where a linear blend overestimates J by up to a factor of
-    several between nodes; docs/bruneton_accuracy.md), linear elsewhere."""
-    pos = (lo > 0) & (hi > 0)
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        # (1 - f) ln lo + f ln hi lies between ln lo and ln hi: no overflow even
-        # where hi / lo would exceed float32 (huge optical depths)
-        g = np.log(np.where(pos, lo, 1))
-        g *= 1 - f
-        g += f * np.log(np.where(pos, hi, 1))
-        np.exp(g, out=g)
-    hi -= lo
-    hi *= f
-    hi += lo
-    np.copyto(lo, np.where(pos, g, hi))
-
-
 #: Gather each run of nu nodes clamped to one value once (see ``GatherPlan.slice``).
 CLAMPED_COPY = True
 
@@ -408,7 +380,7 @@ def gather(J: np.ndarray, plan: GatherPlan, tview: np.ndarray, dt: npt.DTypeLike
             U = local.shape[1]
             lo = np.take(slab, local.reshape(-1), axis=0)
             hi = np.take(slab, local.reshape(-1) + NU_, axis=0)
-            _geometric_blend(lo, hi, f_s.reshape(-1, 1))
+            lo = blend_mu_s(lo, hi, f_s.reshape(-1, 1))
             lo = lo.reshape(S_, U, W)
             lo *= tv[m][:, None, :]
             row = lo.sum(axis=0)
