@@ -76,7 +76,7 @@ def compute_single_scattering(atm: Atmosphere, co: Coefficients, group_idx: Sequ
     """Single scattering (2017 ``ComputeSingleScatteringTexture``; 2008 eq. 7,
     Algorithm 4.1 line 3), on up to two grids.
 
-    Returns (single_m, geo, single_f, r_values): float64 single scattering on
+    Returns (single_m, geo, single_f, r_values): float32 single scattering on
     the orders >= 2 grid with its ray geometry (the input of order 2; None
     when not needed), the final table on the settings' grid (at the radii
     ``r_values`` only with ``altitudes_m``; the same table when both grids
@@ -94,7 +94,7 @@ def compute_single_scattering(atm: Atmosphere, co: Coefficients, group_idx: Sequ
     if need_multiple or same:
         single_m, geo = single_scattering_table(atm, mgrid, mgrid.r_nodes(), depth_m,
                                                 co_m.extinction, co_m.scattering, group_idx,
-                                                mst.ray_samples, np.float64)
+                                                mst.ray_samples, np.float32)
     timings["single_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     if altitudes_m is not None:
@@ -197,12 +197,13 @@ def compute_indirect_irradiance(o: Orders, table: np.ndarray) -> np.ndarray:
 
 def compute_multiple_scattering(o: Orders, J: np.ndarray,
                                 slices: Sequence[int] | None = None) -> np.ndarray:
-    """S_n (R, MU, MUS, NU, W) float64 from J_n (2017 ``ComputeMultipleScatteringTexture``;
+    """S_n (R, MU, MUS, NU, W) float32 from J_n (2017 ``ComputeMultipleScatteringTexture``;
     2008 eq. 10, Algorithm 4.1 line 9), at the r nodes ``slices`` only if given
     (NaN elsewhere). The gather runs in float32, which halves its memory
-    traffic (its cost); the orders are summed in float64."""
+    traffic (its cost). Orders are summed in float32 too (rounding 1e-7 after 16
+    orders); float64 doubled a hazy precompute's peak memory."""
     return gather(J, o.gplan, o.tview32, np.float32, groups=len(o.phases),
-                  slices=slices).astype(np.float64)
+                  slices=slices)
 
 
 def add_geometric_tail(multiple: np.ndarray, irradiance: np.ndarray, last: np.ndarray,
@@ -215,7 +216,8 @@ def add_geometric_tail(multiple: np.ndarray, irradiance: np.ndarray, last: np.nd
     q = np.clip(last_ratio, 0.0, 0.95)
     tail = q / (1.0 - q)
     timings["tail_ratio"] = q.tolist()
-    return multiple + last * tail, irradiance + E_last * tail
+    multiple += last * tail.astype(multiple.dtype)        # in place: no second table
+    return multiple, irradiance + E_last * tail
 
 
 def successive_orders(o: Orders, single_m: np.ndarray, E_direct: Callable[[np.ndarray], np.ndarray],
@@ -235,7 +237,7 @@ def successive_orders(o: Orders, single_m: np.ndarray, E_direct: Callable[[np.nd
     order_energy, orders_used).
     """
     prev, E_ground = single_m, E_direct
-    total = float(np.sum(single_m))
+    total = float(np.sum(single_m, dtype=np.float64))
     multiple: np.ndarray | None = None
     order_energy: list[float] = []
     orders_used, last_ratio = 1, None
@@ -256,18 +258,21 @@ def successive_orders(o: Orders, single_m: np.ndarray, E_direct: Callable[[np.nd
         Sn = compute_multiple_scattering(o, J, slices)
         timings["gather_s"] += time.perf_counter() - t0
         if slices is None:
-            e = float(np.sum(Sn))
-            prev_sum = np.sum(prev, axis=tuple(range(prev.ndim - 1)))
-            s_sum = np.sum(Sn, axis=(0, 1, 2, 3))
+            e = float(np.sum(Sn, dtype=np.float64))
+            prev_sum = np.sum(prev, axis=tuple(range(prev.ndim - 1)), dtype=np.float64)
+            s_sum = np.sum(Sn, axis=(0, 1, 2, 3), dtype=np.float64)
         else:                         # the kept nodes only, for the tail's ratio
-            e = predicted if predicted is not None else float(np.nansum(Sn))
+            e = predicted if predicted is not None else float(np.nansum(Sn, dtype=np.float64))
             keep = sorted(set(slices))
             kept_prev = prev[:, keep] if prev.ndim == 6 else prev[keep]    # (G,) R, ...
-            prev_sum = np.sum(kept_prev, axis=tuple(range(prev.ndim - 1)))
-            s_sum = np.sum(Sn[keep], axis=(0, 1, 2, 3))
+            prev_sum = np.sum(kept_prev, axis=tuple(range(prev.ndim - 1)), dtype=np.float64)
+            s_sum = np.sum(Sn[keep], axis=(0, 1, 2, 3), dtype=np.float64)
         order_energy.append(e / max(total, 1e-300))
         total += e
-        multiple = Sn if multiple is None else multiple + Sn
+        if multiple is None:
+            multiple = Sn.copy()
+        else:
+            multiple += Sn
         last_ratio = s_sum / np.maximum(prev_sum, 1e-300) if order > 2 else None
         prev, e_prev, j_prev = Sn, e, j_sum
         orders_used = order
