@@ -151,8 +151,8 @@ def build_model(plan: Plan, request: BakeRequest,
     model = cls(plan.atmosphere, **opts)
     plan.cache["key"] = model.cache_key(plan.wavelengths_nm, plan.altitude_m) or plan.cache["key"]
     if cls.precompute.tables:
-        plan.cache["status"] = (model.cache_status(plan.wavelengths_nm, plan.altitude_m)
-                                if request.use_cache else "disabled")
+        status = model.cache_status(plan.wavelengths_nm, plan.altitude_m)
+        plan.cache["status"] = status if request.use_cache or status == "atlas" else "disabled"
     # the tables now: the first frame is not charged for them, failures surface early
     hit = model.prepare(plan.wavelengths_nm, plan.altitude_m, progress) if prepare else None
     if hit is not None:

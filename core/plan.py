@@ -341,8 +341,9 @@ def plan(request: BakeRequest, model: SkyModel | None = None,
         cache_key(request.model, atm.content_hash(), wl, key_opts)
     if not cls.precompute.tables:
         status = "nothing to precompute"
-    elif not request.use_cache:
-        status = "disabled"
+    elif not request.use_cache:          # shipped tables (the turbidity atlas) still serve
+        status = ("atlas" if probe is not None and
+                  probe.cache_status(wl, request.altitude_m) == "atlas" else "disabled")
     elif probe is not None:
         status = probe.cache_status(wl, request.altitude_m)
     else:

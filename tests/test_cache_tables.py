@@ -98,10 +98,12 @@ def test_entries_that_do_not_fit_are_refused():
 def default_bakes(tmp_path_factory):
     """Bakes at default settings (12 wavelengths, tables at the camera's
     altitude), two suns from one table set: first computing the tables, then
-    from the disk entry alone."""
+    from the disk entry alone. The turbidity atlas is off: it would serve
+    these bakes without an entry (tests/test_atlas.py)."""
     d = tmp_path_factory.mktemp("cache")
     reqs = [bk.BakeRequest(preset="earth", width=128, sun_elevation_deg=el,
-                           sun_azimuth_deg=135.0, cache_dir=str(d)) for el in (25.0, -3.0)]
+                           sun_azimuth_deg=135.0, cache_dir=str(d),
+                           model_options={"atlas": False}) for el in (25.0, -3.0)]
     out = {}
     for source in ("computed", "disk"):
         bk.clear_model_cache()

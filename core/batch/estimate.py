@@ -116,7 +116,7 @@ def estimate(groups: Any, workers: int, calibrated: dict | None = None) -> dict:
             if any(o.key and o.name in g.request.model_options for o in cls.options_spec):
                 assumed.add(g.model)
         sky_f = 1.0 if cls.projection == "tables" else f
-        if cls.precompute.tables and g.status not in ("disk", "memory"):
+        if cls.precompute.tables and g.status not in ("disk", "memory", "atlas"):
             to_compute += 1
             if pre is None:
                 unknown.add(f"{g.model} tables")

@@ -298,7 +298,7 @@ class SkyModel:
                 progress: Callable[[float, str], None] | None = None) -> str | None:
         """Build (or load) the sun-independent tables for this grid now, so that
         the first frame is not charged for them. Returns where they came from
-        ('memory', 'disk' or 'computed'); None for models without tables."""
+        ('memory', 'disk', 'atlas' or 'computed'); None for models without tables."""
         return None
 
     def cache_key(self, wavelengths_nm: npt.ArrayLike, altitude_m: float = 0.0) -> str | None:
@@ -306,7 +306,7 @@ class SkyModel:
         return None
 
     def cache_status(self, wavelengths_nm: npt.ArrayLike, altitude_m: float = 0.0) -> str:
-        """'memory', 'disk' or 'miss' for models with tables; 'none' otherwise."""
+        """'memory', 'disk', 'atlas' or 'miss' for models with tables; 'none' otherwise."""
         return "none"
 
     def scattering_orders(self) -> str | None:

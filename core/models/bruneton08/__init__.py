@@ -14,7 +14,8 @@ github.com/ebruneton/precomputed_atmospheric_scattering,
 * :mod:`.precompute` -- the precomputation (2017 ``Model::Precompute``,
   2008 Algorithm 4.1), with :mod:`.tables` for the tables and their lookups;
 * :mod:`.render` -- "Rendering" (``GetSkyRadiance``);
-* :mod:`.model` -- the sky model ``Bruneton08``.
+* :mod:`.model` -- the sky model ``Bruneton08``;
+* :mod:`.atlas` -- orders >= 2 of shipped presets over turbidity.
 
 With 2017: the 2017 parameterisation (the default grid is 2017's 32 x 128
 x 32 x 8), ozone, single scattering per phase function ("separate Mie"),
@@ -88,6 +89,11 @@ Departures from 2017, and what each is for:
     ``multiple_wavelengths``): computed at 7 of the default 12 wavelengths
     and fitted at the rest in log space; multiple scattering is spectrally
     smooth, and the precompute of orders >= 2 shrinks in proportion.
+13. **Turbidity atlas** (:mod:`.atlas`, option ``atlas``): for a ground
+    camera of a shipped preset at turbidity 1-10, orders >= 2 are read from
+    tables this engine computed at turbidity nodes, interpolated in log
+    radiance between them, instead of computed: a turbidity change costs
+    the optical depths and the single-scattering slice only.
 
 Besides: the quadrature along each texel's ray is Gauss-Legendre graded
 towards the ray's perigee (``single.graded_nodes``; with uniform nodes the

@@ -19,6 +19,7 @@ import numpy.typing as npt
 
 from ... import cache as cache_mod
 from ..base import Capabilities, Option, Precompute, SkyModel, cache_options
+from . import atlas as atlas_mod
 from .precompute import precompute
 from .render import render, render_sliced
 from .single import phase_groups, single_scattering_geometry, single_scattering_table
@@ -130,6 +131,8 @@ class Bruneton08(SkyModel):
                allowed="'same' or a table of TableSettings fields"),
         Option("exact_camera_slice", "bool", True, "single scattering computed at the "
                "camera's exact altitude and sun rather than interpolated between nodes"),
+        Option("atlas", "bool", True, "a ground camera's orders >= 2 read from the preset's "
+               "turbidity atlas where it holds them (atlas.py), else computed"),
     ) + cache_options(altitude_slice=True)
     precompute = Precompute(tables=True, disk_cache=True, altitude_slice=True)
     projection = "tables"
@@ -139,6 +142,7 @@ class Bruneton08(SkyModel):
         o = self.options
         settings, multiple_settings = o["settings"], o["multiple_settings"]
         self.exact_camera_slice = o["exact_camera_slice"]
+        self.use_atlas = o["atlas"]
         self.settings = _coerce_settings(settings) or DEFAULT_OPTIONS["settings"]
         if multiple_settings == "same":
             self.multiple_settings = None
@@ -160,7 +164,13 @@ class Bruneton08(SkyModel):
         return [float(min(altitude_m, self.atmosphere.thickness_m))]
 
     def cache_key(self, wavelengths_nm: npt.ArrayLike, altitude_m: float = 0.0) -> str:
-        return self._key(wavelengths_nm, self._altitudes(altitude_m))
+        k = self._key(wavelengths_nm, self._altitudes(altitude_m))
+        return k + "-atlas" if self._atlas_holds(wavelengths_nm, altitude_m) else k
+
+    def _atlas_holds(self, wavelengths_nm, altitude_m) -> bool:
+        return self.use_atlas and atlas_mod.find(
+            self.atmosphere, wavelengths_nm, self.settings, self.multiple_settings,
+            self._altitudes(altitude_m)) is not None
 
     def prepare(self, wavelengths_nm: npt.ArrayLike, altitude_m: float = 0.0,
                 progress: Callable[[float, str], None] | None = None) -> str:
@@ -183,6 +193,8 @@ class Bruneton08(SkyModel):
         k = self.cache_key(wavelengths_nm, altitude_m)
         if k in self._tables:
             return "memory"
+        if k.endswith("-atlas"):
+            return "atlas"
         return "disk" if cache_mod.exists(k, self.cache_dir) else "miss"
 
     def _cache_record(self, wavelengths_nm, altitudes_m):
@@ -214,6 +226,15 @@ class Bruneton08(SkyModel):
             self.last_cache_hit = "memory"
             return self._tables[k]
         t0 = time.perf_counter()
+        if k.endswith("-atlas"):
+            tab_a = atlas_mod.tables(self.atmosphere, wl, self.settings, self.multiple_settings,
+                                     alts)
+            if tab_a is not None:                 # never written to the disk cache
+                self.last_cache_hit = "atlas"
+                self.timings["precompute_s"] = time.perf_counter() - t0
+                self._precompute_this_call += self.timings["precompute_s"]
+                self._tables = {k: tab_a}
+                return tab_a
 
         def compute() -> tuple[Tables, dict]:
             tab = precompute(self.atmosphere, wl, self.settings, altitudes_m=alts,

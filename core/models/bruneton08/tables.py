@@ -109,7 +109,9 @@ def multiple_lookup(table: np.ndarray, c: tuple[Any, ...]) -> np.ndarray:
     linear in r, then ``interp_mu_s`` over the four mu_s nodes around."""
     (i_r, f_r), (i_m, f_m), (i_s, f_s), (i_n, f_n), _ = c
     n_s = table.shape[2]
-    r_steps = ((0, 1 - f_r), (1, f_r)) if table.shape[0] > 1 else ((0, 1.0 + 0 * f_r),)
+    # on an r node only that node: an altitude slice's table is NaN at the others
+    r_steps = ((0, 1 - f_r), (1, f_r)) if table.shape[0] > 1 and np.any(f_r != 0) else \
+        ((0, 1.0 + 0 * f_r),)
     fs = f_s[..., None]
     inner = ((i_s >= 1) & (i_s + 2 <= n_s - 1))[..., None]
     out: Any = 0.0                                        # an array after the first term

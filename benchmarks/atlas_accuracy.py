@@ -1,0 +1,103 @@
+"""The turbidity atlas against the tables it stands for: bruneton08 as a ground
+camera's bake runs it (the default 12 wavelengths, altitude slice), with its
+orders >= 2 read from the atlas and computed (``atlas=false``), side by side.
+
+Run on demand::
+
+    .venv/bin/python benchmarks/atlas_accuracy.py            # ~3 min
+    .venv/bin/python benchmarks/atlas_accuracy.py --cases earth@1.3,earth@4.3
+
+For each case (preset@turbidity) and sun elevation: the relative RMS
+difference of spectral radiance over the sky dome (a Fibonacci set of upward
+directions), sqrt(mean((L_atlas - L_computed)^2)) / sqrt(mean(L_computed^2)),
+its largest relative difference in one direction and wavelength, and the time
+each path takes to get its tables (in this process, one core pool; the first
+case also pays for reading the atlas file). Nodes of the atlas differ only by
+its 12-bit rounding; between nodes by its interpolation.
+"""
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+ELEVATIONS_DEG = (90.0, 30.0, 10.0, 2.0, 0.0, -4.0, -8.0)
+#: preset@turbidity: nodes (1.049 is earth's own, 6 earth-hazy's), between nodes of
+#: the clear section (below 2.5) and of the haze section, near the ends.
+CASES = ("earth@1.049149473228663", "earth@1.02", "earth@1.3", "earth@2.1", "earth@2.4",
+         "earth@3.25", "earth@4.3", "earth@9.2", "earth-hazy@6", "earth-hazy@1.8",
+         "earth-hazy@5.5")
+
+
+def dome(n):
+    i = np.arange(n) + 0.5
+    z = i / n                                        # upper hemisphere, equal areas
+    phi = np.pi * (1 + 5 ** 0.5) * i
+    s = np.sqrt(1 - z * z)
+    return np.stack([s * np.cos(phi), s * np.sin(phi), z], axis=1)
+
+
+def run(cases, n_dirs, log=print):
+    from skybake.core import models
+    from skybake.core.plan import default_wavelengths, resolve_atmosphere
+    wl = default_wavelengths()
+    d = dome(n_dirs)
+    rows = []
+    for case in cases:
+        preset, T = case.split("@")
+        atm = resolve_atmosphere(preset, float(T))
+        kw = dict(use_cache=False, altitude_slice=True)
+        ma = models.get("bruneton08", atm, **kw)
+        mc = models.get("bruneton08", atm, atlas=False, **kw)
+        t0 = time.perf_counter()
+        ma.prepare(wl, 0.0)
+        t_a = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        mc.prepare(wl, 0.0)
+        t_c = time.perf_counter() - t0
+        if ma.last_cache_hit != "atlas":
+            raise SystemExit(f"{case}: the atlas does not hold this case")
+        errs = []
+        for el in ELEVATIONS_DEG:
+            e = np.radians(el)
+            sun = np.array([0.0, np.cos(e), np.sin(e)])
+            La = ma.radiance(d, sun, 0.0, wl)
+            Lc = mc.radiance(d, sun, 0.0, wl)
+            rms = float(np.sqrt(np.mean((La - Lc) ** 2)) / np.sqrt(np.mean(Lc ** 2)))
+            mx = float(np.max(np.abs(La - Lc) / np.maximum(Lc, 1e-300)))
+            errs.append((el, rms, mx))
+        rows.append({"case": case, "turbidity": atm.turbidity(), "atlas_s": t_a,
+                     "computed_s": t_c, "errors": errs})
+        log(f"{case}: atlas {t_a:.2f} s, computed {t_c:.1f} s; RMS " +
+            ", ".join(f"{el:g}: {100 * r:.3f} %" for el, r, _ in errs))
+    return rows
+
+
+def markdown(rows):
+    head = " | ".join(f"{el:g} deg" for el in ELEVATIONS_DEG)
+    out = [f"| case | T | atlas / computed tables | {head} | largest |",
+           "|---|---|---|" + "---|" * len(ELEVATIONS_DEG) + "---|"]
+    for r in rows:
+        cells = " | ".join(f"{100 * rms:.3f} %" for _, rms, _ in r["errors"])
+        mx = max(m for _, _, m in r["errors"])
+        out.append(f"| {r['case'].split('@')[0]} | {r['turbidity']:.3g} | "
+                   f"{r['atlas_s']:.2f} s / {r['computed_s']:.1f} s | {cells} | "
+                   f"{100 * mx:.2f} % |")
+    return "\n".join(out)
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--cases", default=",".join(CASES), help="preset@turbidity, comma-separated")
+    p.add_argument("--directions", type=int, default=2000, help="sky-dome directions")
+    a = p.parse_args(argv)
+    rows = run([c for c in a.cases.split(",") if c], a.directions)
+    print("\nSky-dome RMS difference, atlas against computed, ground camera, 12 wavelengths, "
+          "by sun elevation:\n")
+    print(markdown(rows))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

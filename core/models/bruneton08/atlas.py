@@ -1,0 +1,314 @@
+"""Turbidity atlas: the orders >= 2 of a preset, precomputed once over turbidity.
+
+The panel's turbidity slider changes only the amount of a preset's aerosol
+(``Atmosphere.with_turbidity``). Everything else the bake needs for a
+camera on the ground is cheap to compute (the optical-depth table and the
+single-scattering slice, 0.2-0.3 s); the orders >= 2 are the cost (3 s for
+a clear sky, 15-20 s for a hazy one, on two cores). An atlas holds, for one
+preset (its *family*: the preset with any amount of its one aerosol), the
+ground-level slice that the renderer reads -- the orders >= 2 table at the
+bottom r node and the sky irradiance at the two lowest -- at turbidity
+nodes, computed by this engine with its default settings
+(``tools/make_atlas.py``). A bake whose atmosphere is a member, at a
+turbidity within the nodes, reads the table from the atlas instead of
+computing it:
+
+* at a node, the stored table (its values rounded to 12 mantissa bits,
+  1.2e-4 relative at most);
+* between nodes, per texel and wavelength, a cubic Lagrange polynomial in
+  log radiance over the four nodes around, against sqrt(T - 1) in the
+  clear section (the aerosol lobe grows from nothing at T = 1) and ln T in
+  the haze section -- multiple scattering varies by orders of magnitude with
+  the aerosol amount where the aerosol's long paths dim it (the low sky at
+  sunset, twilight), which log radiance follows; measured against the table
+  computed at the same turbidity in docs/bench_bruneton.md and
+  tests/test_atlas.py.
+
+The atlas has one section per orders >= 2 grid (the clear grid below
+``HAZE_TURBIDITY``, the haze grid from it up), each with its own nodes, so
+that a table read from it is the one the default settings would compute,
+grid included; interpolation never crosses sections. It is used only where
+it is what the settings would compute: the same engine version, single and
+orders >= 2 settings, wavelengths and family, a camera slice at 0 m. Any
+other bake computes its tables as before.
+"""
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import numpy.typing as npt
+
+from . import spectral
+from .mappings import Grid
+from .single import phase_groups, single_scattering_table
+from .tables import ENGINE_VERSION, Tables, TableSettings
+from .transmittance import OpticalDepthTable
+
+if TYPE_CHECKING:
+    from ...atmosphere import Atmosphere
+
+#: Layout of an atlas file; files of another layout are ignored.
+FORMAT = 1
+#: Mantissa bits kept of each float32 value (relative rounding <= 2^-13).
+MANTISSA_BITS = 12
+DATA_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(
+    __file__)))), "data")
+#: Presets with an atlas in ``DATA_DIR`` (``atlas_<preset>.npz``).
+PRESETS = ("earth", "earth-hazy")
+
+
+# -- family ----------------------------------------------------------------------
+
+def _unscaled(spec: Any) -> Any:
+    while isinstance(spec, dict) and spec.get("type") == "scaled":
+        spec = spec["base"]
+    return spec
+
+
+def family_signature(atm: Atmosphere) -> str | None:
+    """Hash of ``atm`` with its aerosol's amount left out (None unless it has
+    exactly one aerosol constituent): two atmospheres with the same signature
+    differ at most in the amount of that aerosol, which their turbidity fixes."""
+    spec = atm.spec()
+    aerosols = [c for c in spec["constituents"] if c["kind"] == "aerosol"]
+    if len(aerosols) != 1:
+        return None
+    for c in aerosols:
+        c["scattering"] = _unscaled(c["scattering"])
+        c["absorption"] = _unscaled(c["absorption"])
+    blob = json.dumps(spec, sort_keys=True, default=float).encode()
+    return hashlib.sha256(blob).hexdigest()[:16]
+
+
+def spectral_sub(atm: Atmosphere, wavelengths_nm: np.ndarray, mst: TableSettings) -> np.ndarray:
+    """Indices of the wavelengths the precompute computes orders >= 2 at (``spectral``)."""
+    wl = np.asarray(wavelengths_nm, float)
+    if not 0 < mst.multiple_wavelengths < wl.size:
+        return np.arange(wl.size)
+    sub = spectral.choose(wl.size, spectral.basis(atm, wl).shape[1], mst.multiple_wavelengths)
+    return np.arange(wl.size) if sub is None else sub
+
+
+def settings_key(st: TableSettings) -> str:
+    return json.dumps(st.key(), sort_keys=True, default=float)
+
+
+# -- storage: float32 rounded to MANTISSA_BITS, differenced along mu, byte planes ---
+
+def encode(table: np.ndarray) -> np.ndarray:
+    """Positive float32 table (MU, ...) -> (4, N) uint8 planes that deflate well:
+    each value's bit pattern rounded to ``MANTISSA_BITS`` mantissa bits, then
+    differenced along the first axis (smooth values: small differences)."""
+    t = np.ascontiguousarray(np.maximum(np.asarray(table, np.float32), 0.0))
+    drop = 23 - MANTISSA_BITS
+    codes = (t.view(np.uint32).astype(np.int64) + (1 << (drop - 1))) >> drop
+    diff = np.diff(codes, axis=0, prepend=0).astype(np.uint32)
+    return np.ascontiguousarray(diff.reshape(-1).view(np.uint8).reshape(-1, 4).T)
+
+
+def decode(planes: np.ndarray, shape: Sequence[int]) -> np.ndarray:
+    """Inverse of ``encode``: the float32 table of ``shape``."""
+    diff = np.ascontiguousarray(planes.T).view(np.uint32).reshape(tuple(shape))
+    codes = np.cumsum(diff.astype(np.int64), axis=0, dtype=np.int64)
+    return (codes << (23 - MANTISSA_BITS)).astype(np.uint32).view(np.float32)
+
+
+# -- the atlas -------------------------------------------------------------------
+
+@dataclass
+class Section:
+    """Turbidity nodes of one orders >= 2 grid."""
+    multiple_key: str                    # settings_key of the orders >= 2 settings
+    variable: str                        # what the nodes are interpolated against (VARIABLES)
+    turbidity: np.ndarray                # (N,) ascending
+    shape: tuple[int, ...]               # (MU, MUS, NU, K) of one node's table
+    planes: list[np.ndarray]             # per node: encode()d table
+    irradiance: np.ndarray               # (N, 2, MUS, K) float32, the two lowest r nodes
+    orders: np.ndarray                   # (N,) orders computed at each node
+
+    def covers(self, T: float) -> bool:
+        return bool(self.turbidity[0] * (1 - 1e-9) <= T <= self.turbidity[-1] * (1 + 1e-9))
+
+    def weights(self, T: float) -> list[tuple[int, float]]:
+        """[(node, weight)]: the node itself within 1e-9, else the cubic Lagrange
+        weights in ``variable`` of the four nodes around (fewer where there are fewer)."""
+        near = int(np.argmin(np.abs(self.turbidity - T)))
+        if abs(self.turbidity[near] - T) <= 1e-9 * T:
+            return [(near, 1.0)]
+        f = VARIABLES[self.variable]
+        x = f(self.turbidity)
+        xt = float(f(np.array(T)))
+        n = len(x)
+        k = min(4, n)
+        i = int(np.searchsorted(x, xt))               # x[i-1] < xt < x[i]
+        lo = int(np.clip(i - k // 2, 0, n - k))
+        idx = range(lo, lo + k)
+        return [(a, float(np.prod([(xt - x[b]) / (x[a] - x[b]) for b in idx if b != a])))
+                for a in idx]
+
+    def at(self, T: float) -> tuple[np.ndarray, np.ndarray, int]:
+        """(orders >= 2 table (MU, MUS, NU, K), irradiance (2, MUS, K), orders) at T."""
+        w = self.weights(T)
+        if len(w) == 1:
+            j = w[0][0]
+            return decode(self.planes[j], self.shape), self.irradiance[j], int(self.orders[j])
+        log_t: Any = 0.0
+        log_e: Any = 0.0
+        for j, wj in w:
+            log_t = log_t + wj * _log(decode(self.planes[j], self.shape))
+            log_e = log_e + wj * _log(self.irradiance[j])
+        near = max(w, key=lambda p: abs(p[1]))[0]
+        return (np.exp(log_t).astype(np.float32), np.exp(log_e).astype(np.float32),
+                int(self.orders[near]))
+
+
+#: Interpolation variables of the turbidity axis.
+VARIABLES = {"sqrt(T-1)": lambda T: np.sqrt(np.maximum(np.asarray(T, float) - 1.0, 0.0)),
+             "ln T": lambda T: np.log(np.asarray(T, float))}
+
+
+def _log(v: np.ndarray) -> np.ndarray:
+    """ln of a table whose zeros (night, clamped corners) stay zero after exp: floored at
+    1e-35 of its largest value."""
+    v = np.asarray(v, np.float64)
+    return np.log(np.maximum(v, 1e-35 * max(float(v.max()), 1e-300)))
+
+
+@dataclass
+class Atlas:
+    preset: str
+    family: str
+    engine_version: int
+    settings_key: str
+    wavelengths_nm: np.ndarray
+    sub: np.ndarray                      # indices of the wavelengths orders >= 2 are stored at
+    sections: list[Section]
+
+    def section(self, multiple_key: str, T: float) -> Section | None:
+        for s in self.sections:
+            if s.multiple_key == multiple_key and s.covers(T):
+                return s
+        return None
+
+
+def to_arrays(atlas: Atlas) -> dict[str, np.ndarray]:
+    a: dict[str, np.ndarray] = {
+        "format": np.array(FORMAT), "preset": np.array(atlas.preset),
+        "family": np.array(atlas.family), "engine_version": np.array(atlas.engine_version),
+        "settings_key": np.array(atlas.settings_key), "wavelengths_nm": atlas.wavelengths_nm,
+        "sub": atlas.sub, "n_sections": np.array(len(atlas.sections))}
+    for i, s in enumerate(atlas.sections):
+        p = f"s{i}_"
+        a[p + "multiple_key"] = np.array(s.multiple_key)
+        a[p + "variable"] = np.array(s.variable)
+        a[p + "turbidity"] = s.turbidity
+        a[p + "shape"] = np.array(s.shape)
+        a[p + "irradiance"] = s.irradiance
+        a[p + "orders"] = s.orders
+        for j, pl in enumerate(s.planes):
+            a[f"{p}node{j}"] = pl
+    return a
+
+
+def from_arrays(a: Any) -> Atlas | None:
+    """The atlas in stored arrays, or None when they are of another ``FORMAT``."""
+    if int(a["format"]) != FORMAT:
+        return None
+    if any(str(a[f"s{i}_variable"]) not in VARIABLES for i in range(int(a["n_sections"]))):
+        return None
+    sections = []
+    for i in range(int(a["n_sections"])):
+        p = f"s{i}_"
+        T = np.asarray(a[p + "turbidity"], float)
+        sections.append(Section(
+            multiple_key=str(a[p + "multiple_key"]), variable=str(a[p + "variable"]),
+            turbidity=T,
+            shape=tuple(int(v) for v in a[p + "shape"]),
+            planes=[np.asarray(a[f"{p}node{j}"]) for j in range(T.size)],
+            irradiance=np.asarray(a[p + "irradiance"], np.float32),
+            orders=np.asarray(a[p + "orders"], int)))
+    return Atlas(preset=str(a["preset"]), family=str(a["family"]),
+                 engine_version=int(a["engine_version"]), settings_key=str(a["settings_key"]),
+                 wavelengths_nm=np.asarray(a["wavelengths_nm"], float),
+                 sub=np.asarray(a["sub"], int), sections=sections)
+
+
+def path(preset: str) -> str:
+    return os.path.join(DATA_DIR, f"atlas_{preset}.npz")
+
+
+@functools.lru_cache(maxsize=8)
+def load(file: str) -> Atlas | None:
+    """The atlas in ``file`` (None when absent or of another format)."""
+    if not os.path.exists(file):
+        return None
+    with np.load(file, allow_pickle=False) as z:
+        return from_arrays(z)
+
+
+def find(atm: Atmosphere, wavelengths_nm: npt.ArrayLike, st: TableSettings,
+         mst: TableSettings | None, altitudes_m: Sequence[float] | None
+         ) -> tuple[Atlas, Section, float] | None:
+    """(atlas, section, turbidity) that holds this bake's orders >= 2, or None."""
+    if mst is None or altitudes_m is None or [float(a) for a in altitudes_m] != [0.0]:
+        return None
+    wl = np.asarray(wavelengths_nm, float)
+    family = family_signature(atm)
+    if family is None:
+        return None
+    try:
+        T = atm.turbidity()
+    except ValueError:
+        return None
+    sk, mk = settings_key(st), settings_key(mst)
+    for preset in PRESETS:
+        at = load(path(preset))
+        if (at is None or at.family != family or at.engine_version != ENGINE_VERSION
+                or at.settings_key != sk or at.wavelengths_nm.shape != wl.shape
+                or not np.array_equal(at.wavelengths_nm, wl)):
+            continue
+        sec = at.section(mk, T)
+        if sec is not None and np.array_equal(spectral_sub(atm, wl, mst), at.sub):
+            return at, sec, T
+    return None
+
+
+def tables(atm: Atmosphere, wavelengths_nm: npt.ArrayLike, st: TableSettings,
+           mst: TableSettings | None, altitudes_m: Sequence[float] | None) -> Tables | None:
+    """The tables of a ground camera's bake with orders >= 2 from an atlas (None
+    where no atlas holds them): the optical depths and the single-scattering
+    slice computed, the orders >= 2 and the sky irradiance read from the atlas
+    and expanded to every wavelength (``spectral.expand``)."""
+    hit = find(atm, wavelengths_nm, st, mst, altitudes_m)
+    if hit is None:
+        return None
+    at, sec, T = hit
+    assert mst is not None and altitudes_m is not None
+    wl = np.asarray(wavelengths_nm, float)
+    co = atm.coefficients(wl)
+    depth = OpticalDepthTable(atm, co.extinction, st.transmittance_r, st.transmittance_mu)
+    groups = phase_groups(atm)
+    fgrid, mgrid = Grid.from_settings(atm, st), Grid.from_settings(atm, mst)
+    r_values = np.unique(atm.bottom_radius_m + np.asarray(altitudes_m, float))
+    single, _ = single_scattering_table(atm, fgrid, r_values, depth, co.extinction,
+                                        co.scattering, [g[1] for g in groups], st.ray_samples,
+                                        np.dtype(st.dtype))
+    m_k, e_k, orders = sec.at(T)
+    if at.sub.size < wl.size:          # the same fit as the precompute's (find checked sub)
+        B = spectral.basis(atm, wl)
+        m_k, e_k = spectral.expand(m_k, B, at.sub), spectral.expand(e_k, B, at.sub)
+    multiple = np.full((mgrid.n_r,) + m_k.shape, np.nan, np.dtype(st.dtype))
+    multiple[0] = m_k
+    irradiance = np.full((mgrid.n_r,) + e_k.shape[1:], np.nan)
+    irradiance[:2] = e_k
+    return Tables(grid=fgrid, wavelengths_nm=wl, depth=depth,
+                  phase_groups=[g[0] for g in groups], single=single, multiple=multiple,
+                  irradiance=irradiance, orders_used=orders, order_energy=[],
+                  timings={"atlas_turbidity": T}, r_values=r_values, mgrid=mgrid)

@@ -1,0 +1,189 @@
+"""The turbidity atlas of bruneton08 (core/models/bruneton08/atlas.py): its
+storage, its interpolation, that the shipped files are what this engine
+computes, that a bake reads it only where it holds the bake's tables, and
+that the sky it gives matches the sky computed without it."""
+from __future__ import annotations
+
+import os
+import sys
+
+import numpy as np
+import pytest
+
+from skybake.core import bake as bake_mod
+from skybake.core import models
+from skybake.core.models.bruneton08 import atlas as A
+from skybake.core.plan import default_wavelengths, resolve_atmosphere
+from skybake.core.request import BakeRequest
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                                "tools"))
+import make_atlas
+
+WL = default_wavelengths()
+
+
+def _dirs(n=3000, seed=3):
+    d = np.random.default_rng(seed).normal(size=(n, 3))
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    d[:, 2] = np.abs(d[:, 2]) + 1e-3                   # the sky dome
+    return d / np.linalg.norm(d, axis=1)[:, None]
+
+
+def _sun(el_deg, az_deg=40.0):
+    e, a = np.radians(el_deg), np.radians(az_deg)
+    return np.array([np.cos(e) * np.sin(a), np.cos(e) * np.cos(a), np.sin(e)])
+
+
+def _pair(atm):
+    kw = dict(use_cache=False, altitude_slice=True)
+    return (models.get("bruneton08", atm, **kw),
+            models.get("bruneton08", atm, atlas=False, **kw))
+
+
+# -- storage and interpolation ------------------------------------------------------
+
+def test_encode_keeps_twelve_mantissa_bits_and_zeros():
+    rng = np.random.default_rng(0)
+    t = np.exp(rng.uniform(np.log(1e-30), 0.0, size=(37, 5, 3, 4))).astype(np.float32)
+    t[3, 2] = 0.0
+    back = A.decode(A.encode(t), t.shape)
+    assert back.dtype == np.float32 and back.shape == t.shape
+    assert np.all(back[3, 2] == 0.0)
+    pos = t > 0
+    rel = np.abs(back[pos].astype(float) / t[pos] - 1.0)
+    assert rel.max() <= 2.0 ** -(A.MANTISSA_BITS + 1) * 1.0001
+    assert rel.max() > 2.0 ** -(A.MANTISSA_BITS + 3)          # it does round
+
+
+@pytest.mark.parametrize("variable", sorted(A.VARIABLES))
+def test_turbidity_weights_reproduce_cubics_in_their_variable(variable):
+    """Lagrange weights over four nodes: exact for any cubic in the variable, sum 1;
+    a node itself gets weight 1."""
+    Ts = np.array([1.0, 1.2, 1.5, 2.0, 2.5, 3.0, 4.0]) if variable.startswith("sqrt") \
+        else np.array([2.5, 3.0, 4.0, 5.5, 7.0, 10.0])
+    sec = A.Section("", variable, Ts, (), [], np.zeros(1), np.zeros(1))
+    f = A.VARIABLES[variable]
+    poly = np.poly1d([0.3, -1.1, 2.0, 0.7])
+    for T in np.linspace(Ts[0], Ts[-1], 23):
+        w = sec.weights(float(T))
+        assert sum(v for _, v in w) == pytest.approx(1.0, abs=1e-12)
+        got = sum(v * poly(f(Ts[j])) for j, v in w)
+        assert got == pytest.approx(poly(f(T)), rel=1e-9, abs=1e-9)
+    assert sec.weights(float(Ts[2])) == [(2, 1.0)]
+
+
+def test_family_is_the_preset_up_to_its_aerosol_amount():
+    earth = resolve_atmosphere("earth", None)
+    sig = A.family_signature(earth)
+    assert sig is not None
+    assert A.family_signature(resolve_atmosphere("earth", 3.0)) == sig
+    assert A.family_signature(resolve_atmosphere("earth", 7.5).with_turbidity(2.0)) == sig
+    assert A.family_signature(earth.with_ground_albedo(0.3)) != sig
+    assert A.family_signature(resolve_atmosphere("earth-hazy", None)) != sig
+    assert A.family_signature(resolve_atmosphere("earth-hazy", 3.0)) == \
+        A.family_signature(resolve_atmosphere("earth-hazy", None))
+
+
+# -- the shipped files ---------------------------------------------------------------
+
+@pytest.mark.parametrize("preset", A.PRESETS)
+def test_shipped_atlas_fits_this_engine(preset):
+    assert make_atlas.stale(preset) is None, "run python tools/make_atlas.py"
+    at = A.load(A.path(preset))
+    assert at is not None and at.preset == preset
+    own = resolve_atmosphere(preset, None).turbidity()
+    # the preset's own turbidity is a node: its default bake reads a computed table
+    nodes = np.concatenate([s.turbidity for s in at.sections])
+    assert np.min(np.abs(nodes - own)) <= 1e-9 * own
+    for s in at.sections:
+        assert np.all(np.diff(s.turbidity) > 0) and s.orders.min() >= 3
+        assert np.all(np.isfinite(s.irradiance)) and s.irradiance.min() >= 0
+    assert os.path.getsize(A.path(preset)) < 4 * 1024 * 1024
+
+
+def test_a_node_regenerated_now_equals_the_stored_one():
+    """The earth atlas's clear node at T 1.1, computed now, against the file."""
+    at = A.load(A.path("earth"))
+    assert at is not None
+    sec = next(s for s in at.sections if s.variable.startswith("sqrt"))
+    j = int(np.argmin(np.abs(sec.turbidity - 1.1)))
+    assert sec.turbidity[j] == pytest.approx(1.1)
+    m, e, orders, _, _, _ = make_atlas.node("earth", 1.1,
+                                            make_atlas.DEFAULT_OPTIONS["multiple_settings"])
+    stored = A.decode(sec.planes[j], sec.shape)
+    big = m > 1e-6 * m.max()
+    assert np.max(np.abs(stored[big] / m[big] - 1.0)) < 2e-4
+    assert np.allclose(sec.irradiance[j], e, rtol=1e-5) and orders == sec.orders[j]
+
+
+# -- where a bake reads it --------------------------------------------------------------
+
+@pytest.mark.parametrize("case", [
+    dict(preset="earth"), dict(preset="earth", turbidity=3.0),
+    dict(preset="earth-hazy"), dict(preset="earth-hazy", turbidity=1.4)])
+def test_ground_bakes_of_shipped_presets_read_the_atlas(case):
+    atm = resolve_atmosphere(case["preset"], case.get("turbidity"))
+    m, _ = _pair(atm)
+    assert m.cache_status(WL, 0.0) == "atlas"
+    assert m.prepare(WL, 0.0) == "atlas"
+
+
+@pytest.mark.parametrize("why", ["albedo", "altitude", "wavelengths", "turbidity", "off",
+                                 "preset", "grid"])
+def test_bakes_the_atlas_does_not_hold_are_computed(why):
+    atm = resolve_atmosphere("earth", 3.0 if why != "turbidity" else 12.0)
+    kw: dict = dict(use_cache=False, altitude_slice=True)
+    wl, alt = WL, 0.0
+    if why == "albedo":
+        atm = atm.with_ground_albedo(0.3)
+    elif why == "altitude":
+        alt = 500.0
+    elif why == "wavelengths":
+        wl = np.linspace(400.0, 700.0, 8)
+    elif why == "off":
+        kw["atlas"] = False
+    elif why == "preset":
+        atm = resolve_atmosphere("mars", None)
+    elif why == "grid":
+        kw["multiple_settings"] = {"n_nu": 16}
+    m = models.get("bruneton08", atm, **kw)
+    assert m.cache_status(wl, alt) == "miss"
+    assert A.find(atm, wl, m.settings, m.multiple_settings, m._altitudes(alt)) is None \
+        or why == "off"
+
+
+def test_cli_bake_of_earth_reads_the_atlas_and_says_so(tmp_path):
+    res = bake_mod.bake(BakeRequest(preset="earth", turbidity=2.0, width=64,
+                                    sun_elevation_deg=20.0, sun_azimuth_deg=100.0,
+                                    use_cache=False, output_exr=str(tmp_path / "s.exr")))
+    assert res.plan.cache.get("hit") == "atlas"
+    assert os.path.exists(tmp_path / "s.exr")
+
+
+# -- what it gives -----------------------------------------------------------------------
+
+@pytest.mark.parametrize("preset,T", [("earth", 1.049149473228663), ("earth-hazy", 6.0)])
+def test_at_a_node_the_sky_equals_the_computed_one(preset, T):
+    atm = resolve_atmosphere(preset, None)
+    assert atm.turbidity() == pytest.approx(T)
+    ma, mc = _pair(atm)
+    assert ma.prepare(WL, 0.0) == "atlas" and mc.prepare(WL, 0.0) == "computed"
+    d = _dirs()
+    for el in (30.0, 3.0, -4.0):
+        La = ma.radiance(d, _sun(el), 0.0, WL)
+        Lc = mc.radiance(d, _sun(el), 0.0, WL)
+        rms = np.sqrt(np.mean((La - Lc) ** 2)) / np.sqrt(np.mean(Lc ** 2))
+        assert rms < 1e-4, (el, rms)                     # the 12-bit rounding only
+
+
+@pytest.mark.parametrize("preset,T", [("earth", 1.3), ("earth", 2.1), ("earth", 3.25)])
+def test_between_nodes_the_sky_stays_close_to_the_computed_one(preset, T):
+    atm = resolve_atmosphere(preset, T)
+    ma, mc = _pair(atm)
+    d = _dirs()
+    for el in (60.0, 10.0, 2.0, -4.0):
+        La = ma.radiance(d, _sun(el), 0.0, WL)
+        Lc = mc.radiance(d, _sun(el), 0.0, WL)
+        rms = np.sqrt(np.mean((La - Lc) ** 2)) / np.sqrt(np.mean(Lc ** 2))
+        assert rms < 1e-3, (T, el, rms)

@@ -1,0 +1,157 @@
+#!/usr/bin/env python3
+"""Compute the turbidity atlases that bruneton08 reads for a ground camera
+(``core/models/bruneton08/atlas.py``): ``core/data/atlas_<preset>.npz``.
+
+Usage::
+
+    python tools/make_atlas.py                    # every preset of atlas.PRESETS (~7 min)
+    python tools/make_atlas.py --preset earth
+    python tools/make_atlas.py --check            # exit 1 if a file is missing or stale
+
+Each node is the engine's own precompute (``precompute.precompute``) of the
+preset at that turbidity with the model's default settings, a camera slice
+at 0 m and the default wavelengths: the table a bake without the atlas
+computes. Run it after any change that bumps ``tables.ENGINE_VERSION`` or
+the default settings (``tests/test_atlas.py`` fails until then).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+import numpy as np
+
+from skybake.core.models.bruneton08 import atlas as atlas_mod
+from skybake.core.models.bruneton08.model import (
+    DEFAULT_OPTIONS,
+    Bruneton08,
+)
+from skybake.core.models.bruneton08.precompute import precompute
+from skybake.core.models.bruneton08.tables import ENGINE_VERSION
+from skybake.core.plan import default_wavelengths, resolve_atmosphere
+
+#: Turbidity nodes per section and the variable they are interpolated against
+#: (docs/bench_bruneton.md has the study). Clear (its grid, below HAZE_TURBIDITY):
+#: dense near 1, where the aerosol lobe grows from nothing; haze: about even in
+#: ln T. The preset's own turbidity is added to its section.
+CLEAR_NODES = (1.0, 1.01, 1.03, 1.075, 1.1, 1.15, 1.2, 1.27, 1.35, 1.42, 1.5, 1.6, 1.75, 2.0,
+               2.25, 2.5)
+HAZE_NODES = (2.5, 2.75, 3.0, 3.5, 4.0, 4.5, 5.0, 6.0, 7.0, 8.5, 10.0)
+VARIABLE = {"clear": "sqrt(T-1)", "haze": "ln T"}
+
+
+def node(preset: str, turbidity: float, multiple_settings=None):
+    """(orders >= 2 table (MU, MUS, NU, K) float32 at the atlas's wavelengths,
+    irradiance (2, MUS, K), orders, sub, multiple settings) of ``preset`` at
+    ``turbidity``, computed as a ground camera's bake computes it."""
+    atm = resolve_atmosphere(preset, turbidity)
+    model = Bruneton08(atm, use_cache=False, altitude_slice=True,
+                       **({} if multiple_settings is None
+                          else {"multiple_settings": multiple_settings.key()}))
+    st, mst = model.settings, model.multiple_settings
+    assert mst is not None
+    wl = default_wavelengths()
+    tab = precompute(atm, wl, st, altitudes_m=[0.0], multiple_settings=mst)
+    assert tab.multiple is not None
+    sub = atlas_mod.spectral_sub(atm, wl, mst)
+    # the stored values are the expanded table at ``sub``: expanding them again
+    # gives back the same table at every wavelength (the fit is a projection)
+    m = np.asarray(tab.multiple[0][..., sub], np.float32)
+    e = np.asarray(tab.irradiance[:2][..., sub], np.float32)
+    return m, e, tab.orders_used, sub, mst, st
+
+
+def build(preset: str, say=print) -> atlas_mod.Atlas:
+    base = resolve_atmosphere(preset, None)
+    own = base.turbidity()
+    clear_ms = DEFAULT_OPTIONS["multiple_settings"]
+    sections = []
+    st = None
+    wl = default_wavelengths()
+    # orders >= 2 are stored at the wavelengths the precompute computes them at, the
+    # same for every member but one without aerosol (T = 1), whose spectral basis
+    # lacks the aerosol's absorption where it has one: that node is left out
+    sub = atlas_mod.spectral_sub(base, wl, DEFAULT_OPTIONS["multiple_settings"])
+    for nodes, ms, var in ((CLEAR_NODES, clear_ms, VARIABLE["clear"]),
+                           (HAZE_NODES, DEFAULT_OPTIONS["haze_multiple_settings"],
+                            VARIABLE["haze"])):
+        Ts = list(nodes)
+        inside = nodes[0] <= own < nodes[-1] or (ms is not clear_ms and own == nodes[-1])
+        if inside and min(abs(own / T - 1) for T in Ts) > 1e-9:
+            Ts = sorted(Ts + [own])
+        planes, irr, orders, shape = [], [], [], None
+        Ts = [T for T in Ts if np.array_equal(atlas_mod.spectral_sub(
+            resolve_atmosphere(preset, T), wl, ms), sub) or say(
+                f"{preset} T {T:g}: left out, orders >= 2 at other wavelengths")]
+        for T in Ts:
+            t0 = time.perf_counter()
+            # every node on its section's grid: the clear section's top node too,
+            # though the default there is already the haze grid
+            m, e, n, sub_t, mst, st = node(preset, T, ms)
+            assert np.array_equal(sub_t, sub)
+            planes.append(atlas_mod.encode(m))
+            irr.append(e)
+            orders.append(n)
+            shape = m.shape
+            say(f"{preset} T {T:g}: {n} orders, {time.perf_counter() - t0:.1f} s")
+        sections.append(atlas_mod.Section(
+            multiple_key=atlas_mod.settings_key(mst), variable=var,
+            turbidity=np.array(Ts, float),
+            shape=tuple(shape), planes=planes, irradiance=np.stack(irr),
+            orders=np.array(orders)))
+    return atlas_mod.Atlas(preset=preset, family=atlas_mod.family_signature(base) or "",
+                           engine_version=ENGINE_VERSION, settings_key=atlas_mod.settings_key(st),
+                           wavelengths_nm=default_wavelengths(), sub=np.asarray(sub),
+                           sections=sections)
+
+
+def write(at: atlas_mod.Atlas, file: str) -> None:
+    tmp = file + ".partial.npz"
+    np.savez_compressed(tmp, **atlas_mod.to_arrays(at))
+    os.replace(tmp, file)
+
+
+def stale(preset: str) -> str | None:
+    """Why the committed atlas of ``preset`` does not fit this engine (None: it does)."""
+    at = atlas_mod.load(atlas_mod.path(preset))
+    if at is None:
+        return "missing or of another format"
+    base = resolve_atmosphere(preset, None)
+    model = Bruneton08(base, use_cache=False, altitude_slice=True)
+    if at.engine_version != ENGINE_VERSION:
+        return f"engine version {at.engine_version}, the engine is {ENGINE_VERSION}"
+    if at.settings_key != atlas_mod.settings_key(model.settings):
+        return "single-scattering settings differ from the model's defaults"
+    if at.family != atlas_mod.family_signature(base):
+        return "the preset changed"
+    keys = {s.multiple_key for s in at.sections}
+    for T in (CLEAR_NODES[0], HAZE_NODES[-1]):
+        m = Bruneton08(resolve_atmosphere(preset, T), use_cache=False, altitude_slice=True)
+        assert m.multiple_settings is not None
+        if atlas_mod.settings_key(m.multiple_settings) not in keys:
+            return f"orders >= 2 settings at turbidity {T:g} differ from the model's defaults"
+    return None
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--preset", action="append", choices=atlas_mod.PRESETS)
+    ap.add_argument("--check", action="store_true")
+    a = ap.parse_args(argv)
+    presets = a.preset or list(atlas_mod.PRESETS)
+    if a.check:
+        bad = [(p, why) for p in presets if (why := stale(p))]
+        for p, why in bad:
+            print(f"atlas of {p}: {why}; run python tools/make_atlas.py --preset {p}")
+        return 1 if bad else 0
+    for p in presets:
+        at = build(p)
+        write(at, atlas_mod.path(p))
+        print(f"wrote {atlas_mod.path(p)} ({os.path.getsize(atlas_mod.path(p)) / 1e6:.2f} MB)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
