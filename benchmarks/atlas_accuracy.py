@@ -6,6 +6,7 @@ Run on demand::
 
     .venv/bin/python benchmarks/atlas_accuracy.py            # ~3 min
     .venv/bin/python benchmarks/atlas_accuracy.py --cases earth@1.3,earth@4.3
+    .venv/bin/python benchmarks/atlas_accuracy.py --leave-one-out     # seconds
 
 For each case (preset@turbidity) and sun elevation: the relative RMS
 difference of spectral radiance over the sky dome (a Fibonacci set of upward
@@ -14,6 +15,14 @@ its largest relative difference in one direction and wavelength, and the time
 each path takes to get its tables (in this process, one core pool; the first
 case also pays for reading the atlas file). Nodes of the atlas differ only by
 its 12-bit rounding; between nodes by its interpolation.
+
+``--leave-one-out`` reads the atlas files alone: each inner node of each
+section is dropped in turn and interpolated from the others (with the
+section's variable and each of ``atlas.VARIABLES``, in log radiance), and
+compared with the stored table: RMS over each mu_s node's (mu, nu,
+wavelength) slab of orders >= 2, the worst slab with the sun up and with it
+0-8 deg down. Dropping a node doubles the spacing there, so this bounds the
+interpolation error of the full atlas from above.
 """
 from __future__ import annotations
 
@@ -74,6 +83,45 @@ def run(cases, n_dirs, log=print):
     return rows
 
 
+def leave_one_out(log=print):
+    import json
+
+    from skybake.core.models.bruneton08 import atlas as A
+    from skybake.core.models.bruneton08.mappings import Grid
+    from skybake.core.models.bruneton08.tables import TableSettings
+    from skybake.core.plan import resolve_atmosphere
+    out = ["| preset | section | node left out | " + " | ".join(
+        f"{v}: sun up / 0-8 deg down" for v in A.VARIABLES) + " |",
+           "|---|---|---|" + "---|" * len(A.VARIABLES)]
+    for preset in A.PRESETS:
+        at = A.load(A.path(preset))
+        if at is None:
+            raise SystemExit(f"no atlas for {preset}")
+        atm = resolve_atmosphere(preset, None)
+        for sec in at.sections:
+            grid = Grid.from_settings(atm, TableSettings(**json.loads(sec.multiple_key)))
+            el = 90.0 - np.degrees(np.arccos(np.clip(grid.mu_s_nodes(), -1, 1)))
+            up, down = el >= 0, (el < 0) & (el >= -8)
+            tabs = [A.decode(p, sec.shape).astype(np.float64) for p in sec.planes]
+            for j in range(1, sec.turbidity.size - 1):
+                keep = [i for i in range(sec.turbidity.size) if i != j]
+                cells = []
+                for var in A.VARIABLES:
+                    rest = A.Section(sec.multiple_key, var, sec.turbidity[keep], sec.shape,
+                                     [], sec.irradiance[keep], sec.orders[keep])
+                    lg = sum(w * A._log(tabs[keep[i]])
+                             for i, w in rest.weights(float(sec.turbidity[j])))
+                    ref = tabs[j]
+                    rms = (np.sqrt(np.mean((np.exp(lg) - ref) ** 2, axis=(0, 2, 3))) /
+                           np.sqrt(np.mean(ref ** 2, axis=(0, 2, 3))))
+                    cells.append(f"{100 * rms[up].max():.3f} / {100 * rms[down].max():.3f} %")
+                row = (f"| {preset} | {sec.variable} | {sec.turbidity[j]:.4g} | " +
+                       " | ".join(cells) + " |")
+                out.append(row)
+                log(row)
+    return "\n".join(out)
+
+
 def markdown(rows):
     head = " | ".join(f"{el:g} deg" for el in ELEVATIONS_DEG)
     out = [f"| case | T | atlas / computed tables | {head} | largest |",
@@ -91,7 +139,15 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--cases", default=",".join(CASES), help="preset@turbidity, comma-separated")
     p.add_argument("--directions", type=int, default=2000, help="sky-dome directions")
+    p.add_argument("--leave-one-out", action="store_true",
+                   help="only the leave-one-out study of the atlas files")
     a = p.parse_args(argv)
+    if a.leave_one_out:
+        table = leave_one_out(log=lambda m: None)
+        print("\nOrders >= 2 tables, each inner node left out and interpolated from the "
+              "others, worst mu_s slab RMS:\n")
+        print(table)
+        return 0
     rows = run([c for c in a.cases.split(",") if c], a.directions)
     print("\nSky-dome RMS difference, atlas against computed, ground camera, 12 wavelengths, "
           "by sun elevation:\n")

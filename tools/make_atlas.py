@@ -30,6 +30,7 @@ from skybake.core.models.bruneton08.model import (
 )
 from skybake.core.models.bruneton08.precompute import precompute
 from skybake.core.models.bruneton08.tables import ENGINE_VERSION
+from skybake.core.models.bruneton08.transmittance import OpticalDepthTable
 from skybake.core.plan import default_wavelengths, resolve_atmosphere
 
 #: Turbidity nodes per section and the variable they are interpolated against
@@ -101,8 +102,12 @@ def build(preset: str, say=print) -> atlas_mod.Atlas:
             turbidity=np.array(Ts, float),
             shape=tuple(shape), planes=planes, irradiance=np.stack(irr),
             orders=np.array(orders)))
+    assert st is not None
+    depth = OpticalDepthTable(base, base.coefficients(wl).extinction, st.transmittance_r,
+                              st.transmittance_mu)
     return atlas_mod.Atlas(preset=preset, family=atlas_mod.family_signature(base) or "",
                            engine_version=ENGINE_VERSION, settings_key=atlas_mod.settings_key(st),
+                           depth_columns=depth.columns,
                            wavelengths_nm=default_wavelengths(), sub=np.asarray(sub),
                            sections=sections)
 

@@ -129,7 +129,7 @@ class Section:
     variable: str                        # what the nodes are interpolated against (VARIABLES)
     turbidity: np.ndarray                # (N,) ascending
     shape: tuple[int, ...]               # (MU, MUS, NU, K) of one node's table
-    planes: list[np.ndarray]             # per node: encode()d table
+    planes: Sequence[np.ndarray]         # per node: encode()d table
     irradiance: np.ndarray               # (N, 2, MUS, K) float32, the two lowest r nodes
     orders: np.ndarray                   # (N,) orders computed at each node
 
@@ -153,17 +153,28 @@ class Section:
         return [(a, float(np.prod([(xt - x[b]) / (x[a] - x[b]) for b in idx if b != a])))
                 for a in idx]
 
-    def at(self, T: float) -> tuple[np.ndarray, np.ndarray, int]:
-        """(orders >= 2 table (MU, MUS, NU, K), irradiance (2, MUS, K), orders) at T."""
+    def at(self, T: float, B: np.ndarray | None = None, sub: np.ndarray | None = None
+           ) -> tuple[np.ndarray, np.ndarray, int]:
+        """(orders >= 2 table (MU, MUS, NU, W), irradiance (2, MUS, W), orders) at T;
+        with the spectral basis ``B`` (W, F) the stored wavelengths ``sub`` are
+        expanded to all W as the precompute does (``spectral.expand``): at a node
+        the same call, between nodes the same fit applied to the interpolated log
+        radiance (both are linear in it)."""
         w = self.weights(T)
         if len(w) == 1:
             j = w[0][0]
-            return decode(self.planes[j], self.shape), self.irradiance[j], int(self.orders[j])
+            t, e = decode(self.planes[j], self.shape), self.irradiance[j]
+            if B is not None and sub is not None:
+                t, e = spectral.expand(t, B, sub), spectral.expand(e, B, sub)
+            return t, e, int(self.orders[j])
         log_t: Any = 0.0
         log_e: Any = 0.0
         for j, wj in w:
             log_t = log_t + wj * _log(decode(self.planes[j], self.shape))
             log_e = log_e + wj * _log(self.irradiance[j])
+        if B is not None and sub is not None:
+            M = B @ np.linalg.pinv(B[sub])                 # (W, K), as spectral.expand
+            log_t, log_e = log_t @ M.T, log_e @ M.T
         near = max(w, key=lambda p: abs(p[1]))[0]
         return (np.exp(log_t).astype(np.float32), np.exp(log_e).astype(np.float32),
                 int(self.orders[near]))
@@ -175,8 +186,8 @@ VARIABLES = {"sqrt(T-1)": lambda T: np.sqrt(np.maximum(np.asarray(T, float) - 1.
 
 
 def _log(v: np.ndarray) -> np.ndarray:
-    """ln of a table whose zeros (night, clamped corners) stay zero after exp: floored at
-    1e-35 of its largest value."""
+    """ln of a table, floored at 1e-35 of its largest value (its zeros, deep night,
+    come back as that)."""
     v = np.asarray(v, np.float64)
     return np.log(np.maximum(v, 1e-35 * max(float(v.max()), 1e-300)))
 
@@ -190,6 +201,9 @@ class Atlas:
     wavelengths_nm: np.ndarray
     sub: np.ndarray                      # indices of the wavelengths orders >= 2 are stored at
     sections: list[Section]
+    # (n_r, n_mu, C) float32: the constituents' columns of the optical-depth table,
+    # which the amounts do not change (tau = columns @ extinction)
+    depth_columns: np.ndarray | None = None
 
     def section(self, multiple_key: str, T: float) -> Section | None:
         for s in self.sections:
@@ -204,6 +218,8 @@ def to_arrays(atlas: Atlas) -> dict[str, np.ndarray]:
         "family": np.array(atlas.family), "engine_version": np.array(atlas.engine_version),
         "settings_key": np.array(atlas.settings_key), "wavelengths_nm": atlas.wavelengths_nm,
         "sub": atlas.sub, "n_sections": np.array(len(atlas.sections))}
+    if atlas.depth_columns is not None:
+        a["depth_columns"] = np.asarray(atlas.depth_columns, np.float32)
     for i, s in enumerate(atlas.sections):
         p = f"s{i}_"
         a[p + "multiple_key"] = np.array(s.multiple_key)
@@ -212,8 +228,8 @@ def to_arrays(atlas: Atlas) -> dict[str, np.ndarray]:
         a[p + "shape"] = np.array(s.shape)
         a[p + "irradiance"] = s.irradiance
         a[p + "orders"] = s.orders
-        for j, pl in enumerate(s.planes):
-            a[f"{p}node{j}"] = pl
+        for j in range(len(s.planes)):
+            a[f"{p}node{j}"] = s.planes[j]
     return a
 
 
@@ -231,13 +247,35 @@ def from_arrays(a: Any) -> Atlas | None:
             multiple_key=str(a[p + "multiple_key"]), variable=str(a[p + "variable"]),
             turbidity=T,
             shape=tuple(int(v) for v in a[p + "shape"]),
-            planes=[np.asarray(a[f"{p}node{j}"]) for j in range(T.size)],
+            planes=_Planes(a, [f"{p}node{j}" for j in range(T.size)]),
             irradiance=np.asarray(a[p + "irradiance"], np.float32),
             orders=np.asarray(a[p + "orders"], int)))
     return Atlas(preset=str(a["preset"]), family=str(a["family"]),
                  engine_version=int(a["engine_version"]), settings_key=str(a["settings_key"]),
                  wavelengths_nm=np.asarray(a["wavelengths_nm"], float),
-                 sub=np.asarray(a["sub"], int), sections=sections)
+                 sub=np.asarray(a["sub"], int), sections=sections,
+                 depth_columns=(np.asarray(a["depth_columns"], np.float64)
+                                if "depth_columns" in a else None))
+
+
+class _Planes(Sequence):
+    """A section's encoded node tables, read from the file when first asked for
+    (a bake reads four of them at most)."""
+
+    def __init__(self, source: Any, keys: list[str]) -> None:
+        self._source, self._keys = source, keys
+        self._got: dict[int, np.ndarray] = {}
+
+    def __len__(self) -> int:
+        return len(self._keys)
+
+    def __getitem__(self, j):                                # type: ignore[override]
+        if isinstance(j, slice):
+            return [self[i] for i in range(len(self))[j]]
+        j = range(len(self))[j]
+        if j not in self._got:
+            self._got[j] = np.asarray(self._source[self._keys[j]])
+        return self._got[j]
 
 
 def path(preset: str) -> str:
@@ -249,8 +287,7 @@ def load(file: str) -> Atlas | None:
     """The atlas in ``file`` (None when absent or of another format)."""
     if not os.path.exists(file):
         return None
-    with np.load(file, allow_pickle=False) as z:
-        return from_arrays(z)
+    return from_arrays(np.load(file, allow_pickle=False))    # kept open: nodes load lazily
 
 
 def find(atm: Atmosphere, wavelengths_nm: npt.ArrayLike, st: TableSettings,
@@ -293,17 +330,22 @@ def tables(atm: Atmosphere, wavelengths_nm: npt.ArrayLike, st: TableSettings,
     assert mst is not None and altitudes_m is not None
     wl = np.asarray(wavelengths_nm, float)
     co = atm.coefficients(wl)
-    depth = OpticalDepthTable(atm, co.extinction, st.transmittance_r, st.transmittance_mu)
+    cols = at.depth_columns
+    if cols is not None and cols.shape == (st.transmittance_r, st.transmittance_mu,
+                                           co.extinction.shape[0]):
+        depth = OpticalDepthTable.from_arrays(atm, np.einsum("rmc,cw->rmw", cols, co.extinction),
+                                              cols, co.extinction)
+    else:
+        depth = OpticalDepthTable(atm, co.extinction, st.transmittance_r, st.transmittance_mu)
     groups = phase_groups(atm)
     fgrid, mgrid = Grid.from_settings(atm, st), Grid.from_settings(atm, mst)
     r_values = np.unique(atm.bottom_radius_m + np.asarray(altitudes_m, float))
     single, _ = single_scattering_table(atm, fgrid, r_values, depth, co.extinction,
                                         co.scattering, [g[1] for g in groups], st.ray_samples,
                                         np.dtype(st.dtype))
-    m_k, e_k, orders = sec.at(T)
-    if at.sub.size < wl.size:          # the same fit as the precompute's (find checked sub)
-        B = spectral.basis(atm, wl)
-        m_k, e_k = spectral.expand(m_k, B, at.sub), spectral.expand(e_k, B, at.sub)
+    # the same spectral fit as the precompute's (find checked the wavelengths)
+    m_k, e_k, orders = (sec.at(T, spectral.basis(atm, wl), at.sub) if at.sub.size < wl.size
+                        else sec.at(T))
     multiple = np.full((mgrid.n_r,) + m_k.shape, np.nan, np.dtype(st.dtype))
     multiple[0] = m_k
     irradiance = np.full((mgrid.n_r,) + e_k.shape[1:], np.nan)
