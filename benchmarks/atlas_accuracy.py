@@ -4,11 +4,11 @@ orders >= 2 read from the atlas and computed (``atlas=false``), side by side.
 
 Run on demand::
 
-    .venv/bin/python benchmarks/atlas_accuracy.py            # ~3 min
+    .venv/bin/python benchmarks/atlas_accuracy.py            # ~5 min
     .venv/bin/python benchmarks/atlas_accuracy.py --cases earth@1.3,earth@4.3
     .venv/bin/python benchmarks/atlas_accuracy.py --leave-one-out     # seconds
 
-For each case (preset@turbidity) and sun elevation: the relative RMS
+For each case (preset@turbidity, or preset@turbidity@albedo) and sun elevation: the relative RMS
 difference of spectral radiance over the sky dome (a Fibonacci set of upward
 directions), sqrt(mean((L_atlas - L_computed)^2)) / sqrt(mean(L_computed^2)),
 its largest relative difference in one direction and wavelength, and the time
@@ -32,11 +32,13 @@ import time
 import numpy as np
 
 ELEVATIONS_DEG = (90.0, 30.0, 10.0, 2.0, 0.0, -4.0, -8.0)
-#: preset@turbidity: nodes (1.049 is earth's own, 6 earth-hazy's), between nodes of
-#: the clear section (below 2.5) and of the haze section, near the ends.
+#: preset@turbidity[@albedo]: nodes (1.049 is earth's own, 6 earth-hazy's), between
+#: nodes of the clear section (below 2.5) and of the haze section, near the ends; then
+#: ground albedos between the atlas's 0, 0.1 (the presets' own) and 1.
 CASES = ("earth@1.049149473228663", "earth@1.02", "earth@1.3", "earth@2.1", "earth@2.4",
          "earth@3.25", "earth@4.3", "earth@9.2", "earth-hazy@6", "earth-hazy@1.8",
-         "earth-hazy@5.5")
+         "earth-hazy@5.5", "earth@1.049149473228663@0.35", "earth@2.1@0.8", "earth@4.3@0.6",
+         "earth-hazy@6@0.25", "earth-hazy@3.25@0.9")
 
 
 def dome(n):
@@ -54,8 +56,10 @@ def run(cases, n_dirs, log=print):
     d = dome(n_dirs)
     rows = []
     for case in cases:
-        preset, T = case.split("@")
+        preset, T, *albedo = case.split("@")           # preset@turbidity[@albedo]
         atm = resolve_atmosphere(preset, float(T))
+        if albedo:
+            atm = atm.with_ground_albedo(float(albedo[0]))
         kw = dict(use_cache=False, altitude_slice=True)
         ma = models.get("bruneton08", atm, **kw)
         mc = models.get("bruneton08", atm, atlas=False, **kw)
@@ -77,6 +81,7 @@ def run(cases, n_dirs, log=print):
             mx = float(np.max(np.abs(La - Lc) / np.maximum(Lc, 1e-300)))
             errs.append((el, rms, mx))
         rows.append({"case": case, "turbidity": atm.turbidity(), "atlas_s": t_a,
+                     "albedo": float(albedo[0]) if albedo else None,
                      "computed_s": t_c, "errors": errs})
         log(f"{case}: atlas {t_a:.2f} s, computed {t_c:.1f} s; RMS " +
             ", ".join(f"{el:g}: {100 * r:.3f} %" for el, r, _ in errs))
@@ -124,12 +129,13 @@ def leave_one_out(log=print):
 
 def markdown(rows):
     head = " | ".join(f"{el:g} deg" for el in ELEVATIONS_DEG)
-    out = [f"| case | T | atlas / computed tables | {head} | largest |",
-           "|---|---|---|" + "---|" * len(ELEVATIONS_DEG) + "---|"]
+    out = [f"| case | T | albedo | atlas / computed tables | {head} | largest |",
+           "|---|---|---|---|" + "---|" * len(ELEVATIONS_DEG) + "---|"]
     for r in rows:
         cells = " | ".join(f"{100 * rms:.3f} %" for _, rms, _ in r["errors"])
         mx = max(m for _, _, m in r["errors"])
-        out.append(f"| {r['case'].split('@')[0]} | {r['turbidity']:.3g} | "
+        alb = "own" if r["albedo"] is None else f"{r['albedo']:g}"
+        out.append(f"| {r['case'].split('@')[0]} | {r['turbidity']:.3g} | {alb} | "
                    f"{r['atlas_s']:.2f} s / {r['computed_s']:.1f} s | {cells} | "
                    f"{100 * mx:.2f} % |")
     return "\n".join(out)
@@ -137,7 +143,8 @@ def markdown(rows):
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--cases", default=",".join(CASES), help="preset@turbidity, comma-separated")
+    p.add_argument("--cases", default=",".join(CASES),
+                   help="preset@turbidity[@albedo], comma-separated")
     p.add_argument("--directions", type=int, default=2000, help="sky-dome directions")
     p.add_argument("--leave-one-out", action="store_true",
                    help="only the leave-one-out study of the atlas files")

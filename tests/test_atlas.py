@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from skybake.core import bake as bake_mod
-from skybake.core import models
+from skybake.core import models, spectra
 from skybake.core.models.bruneton08 import atlas as A
 from skybake.core.plan import default_wavelengths, resolve_atmosphere
 from skybake.core.request import BakeRequest
@@ -73,13 +73,31 @@ def test_turbidity_weights_reproduce_cubics_in_their_variable(variable):
     assert sec.weights(float(Ts[2])) == [(2, 1.0)]
 
 
+def test_albedo_form_is_exact_for_its_own_kind_and_at_its_nodes():
+    """L(a) = L0 + a c / (1 - a s) is recovered from any three albedos 0, a1, a2."""
+    rng = np.random.default_rng(5)
+    L0, c = rng.uniform(0.1, 2.0, 50), rng.uniform(0.0, 1.0, 50)
+    s = rng.uniform(0.0, 0.6, 50)
+    exact = lambda a: L0 + a * c / (1 - a * s)          # noqa: E731
+    for nodes in ((0.0, 0.1, 1.0), (0.0, 0.3, 0.9)):
+        vals = [exact(a) for a in nodes]
+        for a in (0.0, 0.05, 0.1, 0.3, 0.55, 0.9, 1.0):
+            np.testing.assert_allclose(A.albedo_rational(vals, nodes, a), exact(a), rtol=1e-9)
+    flat = [np.full(3, 2.0)] * 3                        # no ground effect: stays put
+    np.testing.assert_allclose(A.albedo_rational(flat, (0.0, 0.1, 1.0), 0.6), 2.0)
+
+
 def test_family_is_the_preset_up_to_its_aerosol_amount():
     earth = resolve_atmosphere("earth", None)
     sig = A.family_signature(earth)
     assert sig is not None
     assert A.family_signature(resolve_atmosphere("earth", 3.0)) == sig
     assert A.family_signature(resolve_atmosphere("earth", 7.5).with_turbidity(2.0)) == sig
-    assert A.family_signature(earth.with_ground_albedo(0.3)) != sig
+    assert A.family_signature(earth.with_ground_albedo(0.3)) == sig        # albedo apart
+    assert A.constant_albedo(earth.with_ground_albedo(0.3)) == 0.3
+    assert A.constant_albedo(earth.with_ground_albedo(
+        spectra.Tabulated((400.0, 700.0), (0.1, 0.3)))) is None
+    assert A.family_signature(earth.with_scaled(1.5, kinds=("molecules",))) != sig
     assert A.family_signature(resolve_atmosphere("earth-hazy", None)) != sig
     assert A.family_signature(resolve_atmosphere("earth-hazy", 3.0)) == \
         A.family_signature(resolve_atmosphere("earth-hazy", None))
@@ -87,19 +105,22 @@ def test_family_is_the_preset_up_to_its_aerosol_amount():
 
 # -- the shipped files ---------------------------------------------------------------
 
+@pytest.mark.parametrize("albedo", [None, *A.EXTRA_ALBEDOS])
 @pytest.mark.parametrize("preset", A.PRESETS)
-def test_shipped_atlas_fits_this_engine(preset):
-    assert make_atlas.stale(preset) is None, "run python tools/make_atlas.py"
-    at = A.load(A.path(preset))
+def test_shipped_atlas_fits_this_engine(preset, albedo):
+    assert make_atlas.stale(preset, albedo) is None, "run python tools/make_atlas.py"
+    at = A.load(A.path(preset, albedo))
     assert at is not None and at.preset == preset
-    own = resolve_atmosphere(preset, None).turbidity()
+    base = make_atlas.member(preset, None, albedo)
+    assert at.albedo == A.constant_albedo(base)
+    own = base.turbidity()
     # the preset's own turbidity is a node: its default bake reads a computed table
     nodes = np.concatenate([s.turbidity for s in at.sections])
     assert np.min(np.abs(nodes - own)) <= 1e-9 * own
     for s in at.sections:
         assert np.all(np.diff(s.turbidity) > 0) and s.orders.min() >= 3
         assert np.all(np.isfinite(s.irradiance)) and s.irradiance.min() >= 0
-    assert os.path.getsize(A.path(preset)) < 4 * 1024 * 1024
+    assert os.path.getsize(A.path(preset, albedo)) < 4 * 1024 * 1024
 
 
 def test_a_node_regenerated_now_equals_the_stored_one():
@@ -121,22 +142,25 @@ def test_a_node_regenerated_now_equals_the_stored_one():
 
 @pytest.mark.parametrize("case", [
     dict(preset="earth"), dict(preset="earth", turbidity=3.0),
-    dict(preset="earth-hazy"), dict(preset="earth-hazy", turbidity=1.4)])
+    dict(preset="earth-hazy"), dict(preset="earth-hazy", turbidity=1.4),
+    dict(preset="earth", albedo=0.8), dict(preset="earth-hazy", turbidity=7.0, albedo=0.0)])
 def test_ground_bakes_of_shipped_presets_read_the_atlas(case):
     atm = resolve_atmosphere(case["preset"], case.get("turbidity"))
+    if "albedo" in case:
+        atm = atm.with_ground_albedo(case["albedo"])
     m, _ = _pair(atm)
     assert m.cache_status(WL, 0.0) == "atlas"
     assert m.prepare(WL, 0.0) == "atlas"
 
 
-@pytest.mark.parametrize("why", ["albedo", "altitude", "wavelengths", "turbidity", "off",
-                                 "preset", "grid"])
+@pytest.mark.parametrize("why", ["spectral albedo", "altitude", "wavelengths", "turbidity",
+                                 "off", "preset", "grid"])
 def test_bakes_the_atlas_does_not_hold_are_computed(why):
     atm = resolve_atmosphere("earth", 3.0 if why != "turbidity" else 12.0)
     kw: dict = dict(use_cache=False, altitude_slice=True)
     wl, alt = WL, 0.0
-    if why == "albedo":
-        atm = atm.with_ground_albedo(0.3)
+    if why == "spectral albedo":
+        atm = atm.with_ground_albedo(spectra.Tabulated((400.0, 700.0), (0.1, 0.3)))
     elif why == "altitude":
         alt = 500.0
     elif why == "wavelengths":
@@ -177,9 +201,13 @@ def test_at_a_node_the_sky_equals_the_computed_one(preset, T):
         assert rms < 1e-4, (el, rms)                     # the 12-bit rounding only
 
 
-@pytest.mark.parametrize("preset,T", [("earth", 1.3), ("earth", 2.1), ("earth", 3.25)])
-def test_between_nodes_the_sky_stays_close_to_the_computed_one(preset, T):
+@pytest.mark.parametrize("preset,T,albedo", [("earth", 1.3, None), ("earth", 2.1, None),
+                                              ("earth", 3.25, None), ("earth", None, 0.35),
+                                              ("earth-hazy", None, 0.8)])
+def test_between_nodes_the_sky_stays_close_to_the_computed_one(preset, T, albedo):
     atm = resolve_atmosphere(preset, T)
+    if albedo is not None:
+        atm = atm.with_ground_albedo(albedo)
     ma, mc = _pair(atm)
     d = _dirs()
     for el in (60.0, 10.0, 2.0, -4.0):

@@ -224,7 +224,7 @@ def test_built_zip_is_one_small_platform_independent_package(tmp_path, capsys):
     assert not any(n.endswith((".whl", ".so", ".pyd", ".dylib", ".dll")) for n in names)
     assert "wheels" not in manifest and "platforms" not in manifest
     assert manifest == MANIFEST
-    assert os.path.getsize(out) <= bx.MAX_ZIP_BYTES == 12 * 1024 * 1024
+    assert os.path.getsize(out) <= bx.MAX_ZIP_BYTES == 24 * 1024 * 1024
     # Blender's own validator accepts the archive.
     script = bx.blender_ext_script()
     r = subprocess.run([sys.executable, script, "validate", out], capture_output=True, text=True)

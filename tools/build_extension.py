@@ -43,7 +43,7 @@ PRESET_DIR = "presets"
 EXCLUDE_DIRS = {"__pycache__", ".pytest_cache", ".hypothesis", ".mypy_cache"}
 EXCLUDE_SUFFIXES = (".pyc", ".pyo", ".tmp", ".orig", ".rej", ".swp")
 #: Largest zip the build accepts (the turbidity atlases, core/data/atlas_*.npz, are most of it).
-MAX_ZIP_BYTES = 12 * 1024 * 1024
+MAX_ZIP_BYTES = 24 * 1024 * 1024
 
 # Blender 5.0 manifest schema 1.0.0 (docs.blender.org, "Extensions > Manifest").
 REQUIRED_FIELDS = {"schema_version": str, "id": str, "version": str, "name": str,

@@ -4,14 +4,17 @@
 
 Usage::
 
-    python tools/make_atlas.py                    # every preset of atlas.PRESETS (~7 min)
-    python tools/make_atlas.py --preset earth
+    python tools/make_atlas.py                    # every preset and albedo (~25 min)
+    python tools/make_atlas.py --preset earth --albedo own
     python tools/make_atlas.py --check            # exit 1 if a file is missing or stale
 
 Each node is the engine's own precompute (``precompute.precompute``) of the
 preset at that turbidity with the model's default settings, a camera slice
 at 0 m and the default wavelengths: the table a bake without the atlas
-computes. Run it after any change that bumps ``tables.ENGINE_VERSION`` or
+computes. Each preset has three files: at its own ground albedo
+(``atlas_<preset>.npz``) and at albedo 0 and 1 (``atlas_<preset>_albedo0.npz``,
+``_albedo1.npz``), between which other albedos are interpolated.
+ Run it after any change that bumps ``tables.ENGINE_VERSION`` or
 the default settings (``tests/test_atlas.py`` fails until then).
 """
 from __future__ import annotations
@@ -43,11 +46,18 @@ HAZE_NODES = (2.5, 2.75, 3.0, 3.5, 4.0, 4.5, 5.0, 6.0, 7.0, 8.5, 10.0)
 VARIABLE = {"clear": "sqrt(T-1)", "haze": "ln T"}
 
 
-def node(preset: str, turbidity: float, multiple_settings=None):
+def member(preset: str, turbidity: float | None, albedo: float | None = None):
+    """``preset`` at ``turbidity`` (None: its own) and ground ``albedo`` (None: its own)."""
+    atm = resolve_atmosphere(preset, turbidity)
+    return atm if albedo is None else atm.with_ground_albedo(albedo)
+
+
+def node(preset: str, turbidity: float, multiple_settings=None, albedo: float | None = None):
     """(orders >= 2 table (MU, MUS, NU, K) float32 at the atlas's wavelengths,
     irradiance (2, MUS, K), orders, sub, multiple settings) of ``preset`` at
-    ``turbidity``, computed as a ground camera's bake computes it."""
-    atm = resolve_atmosphere(preset, turbidity)
+    ``turbidity`` and ground ``albedo``, computed as a ground camera's bake
+    computes it."""
+    atm = member(preset, turbidity, albedo)
     model = Bruneton08(atm, use_cache=False, altitude_slice=True,
                        **({} if multiple_settings is None
                           else {"multiple_settings": multiple_settings.key()}))
@@ -64,8 +74,8 @@ def node(preset: str, turbidity: float, multiple_settings=None):
     return m, e, tab.orders_used, sub, mst, st
 
 
-def build(preset: str, say=print) -> atlas_mod.Atlas:
-    base = resolve_atmosphere(preset, None)
+def build(preset: str, albedo: float | None = None, say=print) -> atlas_mod.Atlas:
+    base = member(preset, None, albedo)
     own = base.turbidity()
     clear_ms = DEFAULT_OPTIONS["multiple_settings"]
     sections = []
@@ -84,19 +94,20 @@ def build(preset: str, say=print) -> atlas_mod.Atlas:
             Ts = sorted(Ts + [own])
         planes, irr, orders, shape = [], [], [], None
         Ts = [T for T in Ts if np.array_equal(atlas_mod.spectral_sub(
-            resolve_atmosphere(preset, T), wl, ms), sub) or say(
+            member(preset, T, albedo), wl, ms), sub) or say(
                 f"{preset} T {T:g}: left out, orders >= 2 at other wavelengths")]
         for T in Ts:
             t0 = time.perf_counter()
             # every node on its section's grid: the clear section's top node too,
             # though the default there is already the haze grid
-            m, e, n, sub_t, mst, st = node(preset, T, ms)
+            m, e, n, sub_t, mst, st = node(preset, T, ms, albedo)
             assert np.array_equal(sub_t, sub)
             planes.append(atlas_mod.encode(m))
             irr.append(e)
             orders.append(n)
             shape = m.shape
-            say(f"{preset} T {T:g}: {n} orders, {time.perf_counter() - t0:.1f} s")
+            say(f"{preset} albedo {albedo_of(base):g} T {T:g}: {n} orders, "
+                f"{time.perf_counter() - t0:.1f} s")
         sections.append(atlas_mod.Section(
             multiple_key=atlas_mod.settings_key(mst), variable=var,
             turbidity=np.array(Ts, float),
@@ -109,7 +120,14 @@ def build(preset: str, say=print) -> atlas_mod.Atlas:
                            engine_version=ENGINE_VERSION, settings_key=atlas_mod.settings_key(st),
                            depth_columns=depth.columns,
                            wavelengths_nm=default_wavelengths(), sub=np.asarray(sub),
-                           sections=sections)
+                           sections=sections, albedo=albedo_of(base))
+
+
+def albedo_of(atm) -> float:
+    a = atlas_mod.constant_albedo(atm)
+    if a is None:
+        raise SystemExit("an atlas needs a preset whose ground albedo is one number")
+    return a
 
 
 def write(at: atlas_mod.Atlas, file: str) -> None:
@@ -118,12 +136,15 @@ def write(at: atlas_mod.Atlas, file: str) -> None:
     os.replace(tmp, file)
 
 
-def stale(preset: str) -> str | None:
-    """Why the committed atlas of ``preset`` does not fit this engine (None: it does)."""
-    at = atlas_mod.load(atlas_mod.path(preset))
+def stale(preset: str, albedo: float | None = None) -> str | None:
+    """Why the committed atlas of ``preset`` at ``albedo`` (None: its own) does not
+    fit this engine (None: it does)."""
+    at = atlas_mod.load(atlas_mod.path(preset, albedo))
     if at is None:
         return "missing or of another format"
-    base = resolve_atmosphere(preset, None)
+    base = member(preset, None, albedo)
+    if at.albedo != albedo_of(base):
+        return f"albedo {at.albedo:g}, not {albedo_of(base):g}"
     model = Bruneton08(base, use_cache=False, altitude_slice=True)
     if at.engine_version != ENGINE_VERSION:
         return f"engine version {at.engine_version}, the engine is {ENGINE_VERSION}"
@@ -143,18 +164,24 @@ def stale(preset: str) -> str | None:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--preset", action="append", choices=atlas_mod.PRESETS)
+    ap.add_argument("--albedo", action="append", choices=["own"] + [
+        f"{a:g}" for a in atlas_mod.EXTRA_ALBEDOS], help="which file (default: all three)")
     ap.add_argument("--check", action="store_true")
     a = ap.parse_args(argv)
     presets = a.preset or list(atlas_mod.PRESETS)
+    albedos = [None if x == "own" else float(x) for x in a.albedo] if a.albedo else \
+        [None, *atlas_mod.EXTRA_ALBEDOS]
     if a.check:
-        bad = [(p, why) for p in presets if (why := stale(p))]
-        for p, why in bad:
-            print(f"atlas of {p}: {why}; run python tools/make_atlas.py --preset {p}")
+        bad = [(p, al, why) for p in presets for al in albedos if (why := stale(p, al))]
+        for p, al, why in bad:
+            print(f"atlas of {p} (albedo {'own' if al is None else f'{al:g}'}): {why}; run "
+                  f"python tools/make_atlas.py --preset {p}")
         return 1 if bad else 0
     for p in presets:
-        at = build(p)
-        write(at, atlas_mod.path(p))
-        print(f"wrote {atlas_mod.path(p)} ({os.path.getsize(atlas_mod.path(p)) / 1e6:.2f} MB)")
+        for al in albedos:
+            f = atlas_mod.path(p, al)
+            write(build(p, al), f)
+            print(f"wrote {f} ({os.path.getsize(f) / 1e6:.2f} MB)", flush=True)
     return 0
 
 

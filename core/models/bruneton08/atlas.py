@@ -1,28 +1,34 @@
-"""Turbidity atlas: the orders >= 2 of a preset, precomputed once over turbidity.
+"""Turbidity atlas: the orders >= 2 of a preset, precomputed once over turbidity
+and ground albedo.
 
 The panel's turbidity slider changes only the amount of a preset's aerosol
-(``Atmosphere.with_turbidity``). Everything else the bake needs for a
-camera on the ground is cheap to compute (the optical-depth table and the
-single-scattering slice, 0.2-0.3 s); the orders >= 2 are the cost (3 s for
-a clear sky, 15-20 s for a hazy one, on two cores). An atlas holds, for one
-preset (its *family*: the preset with any amount of its one aerosol), the
-ground-level slice that the renderer reads -- the orders >= 2 table at the
-bottom r node and the sky irradiance at the two lowest -- at turbidity
-nodes, computed by this engine with its default settings
-(``tools/make_atlas.py``). A bake whose atmosphere is a member, at a
-turbidity within the nodes, reads the table from the atlas instead of
-computing it:
+(``Atmosphere.with_turbidity``), its albedo control only the ground.
+Everything else the bake needs for a camera on the ground is cheap to
+compute (the optical-depth table and the single-scattering slice, 0.1-0.3
+s); the orders >= 2 are the cost (3 s for a clear sky, 15-20 s for a hazy
+one, on two cores). An atlas holds, for one preset (its *family*: the
+preset with any amount of its one aerosol and any constant ground albedo),
+the ground-level slice that the renderer reads -- the orders >= 2 table at
+the bottom r node and the sky irradiance at the two lowest -- at turbidity
+nodes, at one ground albedo (one file per albedo: 0, the preset's own, 1),
+computed by this engine with its default settings (``tools/make_atlas.py``).
+A bake whose atmosphere is a member, at a turbidity within the nodes, reads
+the table from the atlases instead of computing it:
 
 * at a node, the stored table (its values rounded to 12 mantissa bits,
   1.2e-4 relative at most);
-* between nodes, per texel and wavelength, a cubic Lagrange polynomial in
-  log radiance over the four nodes around, against sqrt(T - 1) in the
-  clear section (the aerosol lobe grows from nothing at T = 1) and ln T in
-  the haze section -- multiple scattering varies by orders of magnitude with
-  the aerosol amount where the aerosol's long paths dim it (the low sky at
-  sunset, twilight), which log radiance follows; measured against the table
-  computed at the same turbidity in docs/bench_bruneton.md and
-  tests/test_atlas.py.
+* between turbidity nodes, per texel and wavelength, a cubic Lagrange
+  polynomial in log radiance over the four nodes around, against
+  sqrt(T - 1) in the clear section (the aerosol lobe grows from nothing at
+  T = 1) and ln T in the haze section -- multiple scattering varies by
+  orders of magnitude with the aerosol amount where the aerosol's long
+  paths dim it (the low sky at sunset, twilight), which log radiance
+  follows;
+* between albedos, per texel and wavelength, L(a) = L(0) + a c / (1 - a s)
+  through the three albedo files (``albedo_rational``).
+
+Measured against the table computed at the same turbidity and albedo in
+docs/bench_bruneton.md and tests/test_atlas.py.
 
 The atlas has one section per orders >= 2 grid (the clear grid below
 ``HAZE_TURBIDITY``, the haze grid from it up), each with its own nodes, so
@@ -60,7 +66,7 @@ FORMAT = 1
 MANTISSA_BITS = 12
 DATA_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(
     __file__)))), "data")
-#: Presets with an atlas in ``DATA_DIR`` (``atlas_<preset>.npz``).
+#: Presets with atlases in ``DATA_DIR`` (``path``).
 PRESETS = ("earth", "earth-hazy")
 
 
@@ -73,10 +79,12 @@ def _unscaled(spec: Any) -> Any:
 
 
 def family_signature(atm: Atmosphere) -> str | None:
-    """Hash of ``atm`` with its aerosol's amount left out (None unless it has
-    exactly one aerosol constituent): two atmospheres with the same signature
-    differ at most in the amount of that aerosol, which their turbidity fixes."""
+    """Hash of ``atm`` with its aerosol's amount and its ground albedo left out
+    (None unless it has exactly one aerosol constituent): two atmospheres with
+    the same signature differ at most in the amount of that aerosol, which
+    their turbidity fixes, and in the albedo of their ground."""
     spec = atm.spec()
+    spec["ground_albedo"] = None
     aerosols = [c for c in spec["constituents"] if c["kind"] == "aerosol"]
     if len(aerosols) != 1:
         return None
@@ -85,6 +93,12 @@ def family_signature(atm: Atmosphere) -> str | None:
         c["absorption"] = _unscaled(c["absorption"])
     blob = json.dumps(spec, sort_keys=True, default=float).encode()
     return hashlib.sha256(blob).hexdigest()[:16]
+
+
+def constant_albedo(atm: Atmosphere) -> float | None:
+    """The ground albedo of ``atm`` where it is one number for every wavelength."""
+    g = atm.spec()["ground_albedo"]
+    return float(g["value"]) if isinstance(g, dict) and g.get("type") == "constant" else None
 
 
 def spectral_sub(atm: Atmosphere, wavelengths_nm: np.ndarray, mst: TableSettings) -> np.ndarray:
@@ -201,6 +215,7 @@ class Atlas:
     wavelengths_nm: np.ndarray
     sub: np.ndarray                      # indices of the wavelengths orders >= 2 are stored at
     sections: list[Section]
+    albedo: float = 0.0                  # the ground albedo every node was computed with
     # (n_r, n_mu, C) float32: the constituents' columns of the optical-depth table,
     # which the amounts do not change (tau = columns @ extinction)
     depth_columns: np.ndarray | None = None
@@ -217,7 +232,8 @@ def to_arrays(atlas: Atlas) -> dict[str, np.ndarray]:
         "format": np.array(FORMAT), "preset": np.array(atlas.preset),
         "family": np.array(atlas.family), "engine_version": np.array(atlas.engine_version),
         "settings_key": np.array(atlas.settings_key), "wavelengths_nm": atlas.wavelengths_nm,
-        "sub": atlas.sub, "n_sections": np.array(len(atlas.sections))}
+        "sub": atlas.sub, "n_sections": np.array(len(atlas.sections)),
+        "albedo": np.array(atlas.albedo)}
     if atlas.depth_columns is not None:
         a["depth_columns"] = np.asarray(atlas.depth_columns, np.float32)
     for i, s in enumerate(atlas.sections):
@@ -253,7 +269,7 @@ def from_arrays(a: Any) -> Atlas | None:
     return Atlas(preset=str(a["preset"]), family=str(a["family"]),
                  engine_version=int(a["engine_version"]), settings_key=str(a["settings_key"]),
                  wavelengths_nm=np.asarray(a["wavelengths_nm"], float),
-                 sub=np.asarray(a["sub"], int), sections=sections,
+                 sub=np.asarray(a["sub"], int), sections=sections, albedo=float(a["albedo"]),
                  depth_columns=(np.asarray(a["depth_columns"], np.float64)
                                 if "depth_columns" in a else None))
 
@@ -269,7 +285,7 @@ class _Planes(Sequence):
     def __len__(self) -> int:
         return len(self._keys)
 
-    def __getitem__(self, j):                                # type: ignore[override]
+    def __getitem__(self, j):
         if isinstance(j, slice):
             return [self[i] for i in range(len(self))[j]]
         j = range(len(self))[j]
@@ -278,8 +294,14 @@ class _Planes(Sequence):
         return self._got[j]
 
 
-def path(preset: str) -> str:
-    return os.path.join(DATA_DIR, f"atlas_{preset}.npz")
+def path(preset: str, albedo: float | None = None) -> str:
+    """The atlas file of ``preset`` at its own albedo (None) or at ``albedo``."""
+    tail = "" if albedo is None else f"_albedo{albedo:g}"
+    return os.path.join(DATA_DIR, f"atlas_{preset}{tail}.npz")
+
+
+#: Ground albedos of the extra atlases of each preset, beside the preset's own.
+EXTRA_ALBEDOS = (0.0, 1.0)
 
 
 @functools.lru_cache(maxsize=8)
@@ -290,31 +312,68 @@ def load(file: str) -> Atlas | None:
     return from_arrays(np.load(file, allow_pickle=False))    # kept open: nodes load lazily
 
 
+@dataclass
+class Hit:
+    """What the atlases give for one bake: the turbidity, the ground albedo, and
+    per albedo node (one where the albedo is a node's, else 0, the preset's own
+    and 1) its atlas and section."""
+    turbidity: float
+    albedo: float
+    parts: list[tuple[Atlas, Section]]
+
+
 def find(atm: Atmosphere, wavelengths_nm: npt.ArrayLike, st: TableSettings,
-         mst: TableSettings | None, altitudes_m: Sequence[float] | None
-         ) -> tuple[Atlas, Section, float] | None:
-    """(atlas, section, turbidity) that holds this bake's orders >= 2, or None."""
+         mst: TableSettings | None, altitudes_m: Sequence[float] | None) -> Hit | None:
+    """The atlases that hold this bake's orders >= 2, or None."""
     if mst is None or altitudes_m is None or [float(a) for a in altitudes_m] != [0.0]:
         return None
     wl = np.asarray(wavelengths_nm, float)
-    family = family_signature(atm)
-    if family is None:
+    family, albedo = family_signature(atm), constant_albedo(atm)
+    if family is None or albedo is None:
         return None
     try:
         T = atm.turbidity()
     except ValueError:
         return None
     sk, mk = settings_key(st), settings_key(mst)
+    sub = None
     for preset in PRESETS:
-        at = load(path(preset))
-        if (at is None or at.family != family or at.engine_version != ENGINE_VERSION
-                or at.settings_key != sk or at.wavelengths_nm.shape != wl.shape
-                or not np.array_equal(at.wavelengths_nm, wl)):
-            continue
-        sec = at.section(mk, T)
-        if sec is not None and np.array_equal(spectral_sub(atm, wl, mst), at.sub):
-            return at, sec, T
+        found: dict[float, tuple[Atlas, Section]] = {}
+        for a in (None,) + EXTRA_ALBEDOS:
+            at = load(path(preset, a))
+            if (at is None or at.family != family or at.engine_version != ENGINE_VERSION
+                    or at.settings_key != sk or at.wavelengths_nm.shape != wl.shape
+                    or not np.array_equal(at.wavelengths_nm, wl)):
+                continue
+            sec = at.section(mk, T)
+            if sub is None:
+                sub = spectral_sub(atm, wl, mst)
+            if sec is not None and np.array_equal(sub, at.sub):
+                found[at.albedo] = (at, sec)
+        for a_node, part in found.items():
+            if abs(a_node - albedo) <= 1e-9:
+                return Hit(T, albedo, [part])
+        nodes = sorted(found)
+        if len(nodes) == 3 and nodes[0] == 0.0 and nodes[-1] == 1.0:
+            return Hit(T, albedo, [found[a] for a in nodes])
     return None
+
+
+def albedo_rational(values: Sequence[np.ndarray], nodes: Sequence[float], a: float) -> np.ndarray:
+    """Radiance at ground albedo ``a`` from its values at albedos ``nodes`` = (0, a1, a2):
+    per element, L(a) = L(0) + a c / (1 - a s) through the three, the form of a
+    Lambertian ground under an atmosphere that returns a fraction s of the
+    light the ground sends up (s: its spherical albedo; c: what the ground adds
+    at a = 1 per unit (1 - s)). Where the three lie on a line, linear."""
+    y0, y1, y2 = (np.asarray(v, np.float64) for v in values)
+    _, a1, a2 = (float(x) for x in nodes)
+    d1, d2 = y1 - y0, y2 - y0
+    den = d2 - d1
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.where(np.abs(den) > 1e-9 * np.abs(d2), (d2 / a2 - d1 / a1) / den, 0.0)
+    s = np.clip(np.nan_to_num(s), -1.0, 0.95)
+    c = d2 * (1.0 - a2 * s) / a2
+    return y0 + a * c / (1.0 - a * s)
 
 
 def tables(atm: Atmosphere, wavelengths_nm: npt.ArrayLike, st: TableSettings,
@@ -326,7 +385,8 @@ def tables(atm: Atmosphere, wavelengths_nm: npt.ArrayLike, st: TableSettings,
     hit = find(atm, wavelengths_nm, st, mst, altitudes_m)
     if hit is None:
         return None
-    at, sec, T = hit
+    at, sec = hit.parts[0]
+    T = hit.turbidity
     assert mst is not None and altitudes_m is not None
     wl = np.asarray(wavelengths_nm, float)
     co = atm.coefficients(wl)
@@ -344,8 +404,15 @@ def tables(atm: Atmosphere, wavelengths_nm: npt.ArrayLike, st: TableSettings,
                                         co.scattering, [g[1] for g in groups], st.ray_samples,
                                         np.dtype(st.dtype))
     # the same spectral fit as the precompute's (find checked the wavelengths)
-    m_k, e_k, orders = (sec.at(T, spectral.basis(atm, wl), at.sub) if at.sub.size < wl.size
-                        else sec.at(T))
+    B = spectral.basis(atm, wl) if at.sub.size < wl.size else None
+    got = [s_.at(T, B, a_.sub) if B is not None else s_.at(T) for a_, s_ in hit.parts]
+    if len(got) == 1:
+        m_k, e_k, orders = got[0]
+    else:
+        nodes = [a_.albedo for a_, _ in hit.parts]
+        m_k = albedo_rational([g[0] for g in got], nodes, hit.albedo).astype(np.float32)
+        e_k = albedo_rational([g[1] for g in got], nodes, hit.albedo).astype(np.float32)
+        orders = max(g[2] for g in got)
     multiple = np.full((mgrid.n_r,) + m_k.shape, np.nan, np.dtype(st.dtype))
     multiple[0] = m_k
     irradiance = np.full((mgrid.n_r,) + e_k.shape[1:], np.nan)
@@ -353,4 +420,5 @@ def tables(atm: Atmosphere, wavelengths_nm: npt.ArrayLike, st: TableSettings,
     return Tables(grid=fgrid, wavelengths_nm=wl, depth=depth,
                   phase_groups=[g[0] for g in groups], single=single, multiple=multiple,
                   irradiance=irradiance, orders_used=orders, order_energy=[],
-                  timings={"atlas_turbidity": T}, r_values=r_values, mgrid=mgrid)
+                  timings={"atlas_turbidity": T, "atlas_albedo": hit.albedo},
+                  r_values=r_values, mgrid=mgrid)
