@@ -4,6 +4,7 @@ Run on demand::
 
     .venv/bin/python benchmarks/bruneton_vs_reference.py    # writes docs/bruneton_accuracy.md
     .venv/bin/python benchmarks/bruneton_vs_reference.py --presets earth --out -
+    .venv/bin/python benchmarks/bruneton_vs_reference.py --presets earth@3 --out -
     .venv/bin/python benchmarks/bruneton_vs_reference.py --grid-study earth-hazy
     .venv/bin/python benchmarks/bruneton_vs_reference.py --against montecarlo --out -
     .venv/bin/python benchmarks/bruneton_vs_reference.py --against montecarlo --study orders --out -
@@ -64,8 +65,10 @@ def run(presets_, n_dirs, log=print):
     dirs = fibonacci_sphere(2 * n_dirs)
     up = dirs[:, 2] > 0.0
     rows = []
+    from skybake.core.plan import resolve_atmosphere
     for name in presets_:
-        atm = presets.load(name)
+        preset, _, turb = name.partition("@")       # PRESET@TURBIDITY: the preset at T
+        atm = resolve_atmosphere(preset, float(turb)) if turb else presets.load(name)
         bru = models.get("bruneton08", atm)
         ref = models.get("reference", atm)
         t0 = time.perf_counter()
@@ -189,7 +192,8 @@ def write_markdown(md, out):
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--presets", default="earth,earth-hazy")
+    p.add_argument("--presets", default="earth,earth@3,earth-hazy",
+                   help="presets, PRESET@TURBIDITY for a preset at another turbidity")
     p.add_argument("--directions", type=int, default=2000, help="sky-dome directions")
     p.add_argument("--out", default=os.path.join(ROOT, "docs", "bruneton_accuracy.md"),
                    help="markdown file, or - for stdout")
