@@ -249,8 +249,10 @@ def to_arrays(atlas: Atlas) -> dict[str, np.ndarray]:
     return a
 
 
-def from_arrays(a: Any) -> Atlas | None:
-    """The atlas in stored arrays, or None when they are of another ``FORMAT``."""
+def from_arrays(a: Any, file: str | None = None) -> Atlas | None:
+    """The atlas in stored arrays, or None when they are of another ``FORMAT``;
+    with ``file`` (the npz they came from) the node tables are read from it when
+    first needed instead of now."""
     if int(a["format"]) != FORMAT:
         return None
     if any(str(a[f"s{i}_variable"]) not in VARIABLES for i in range(int(a["n_sections"]))):
@@ -263,7 +265,7 @@ def from_arrays(a: Any) -> Atlas | None:
             multiple_key=str(a[p + "multiple_key"]), variable=str(a[p + "variable"]),
             turbidity=T,
             shape=tuple(int(v) for v in a[p + "shape"]),
-            planes=_Planes(a, [f"{p}node{j}" for j in range(T.size)]),
+            planes=_Planes(a if file is None else file, [f"{p}node{j}" for j in range(T.size)]),
             irradiance=np.asarray(a[p + "irradiance"], np.float32),
             orders=np.asarray(a[p + "orders"], int)))
     return Atlas(preset=str(a["preset"]), family=str(a["family"]),
@@ -279,6 +281,8 @@ class _Planes(Sequence):
     (a bake reads four of them at most)."""
 
     def __init__(self, source: Any, keys: list[str]) -> None:
+        # source: a mapping of arrays, or the path of an npz file, opened for each read
+        # and closed again (an open file would keep Windows from updating the add-on)
         self._source, self._keys = source, keys
         self._got: dict[int, np.ndarray] = {}
 
@@ -290,7 +294,11 @@ class _Planes(Sequence):
             return [self[i] for i in range(len(self))[j]]
         j = range(len(self))[j]
         if j not in self._got:
-            self._got[j] = np.asarray(self._source[self._keys[j]])
+            if isinstance(self._source, str):
+                with np.load(self._source, allow_pickle=False) as z:
+                    self._got[j] = np.asarray(z[self._keys[j]])
+            else:
+                self._got[j] = np.asarray(self._source[self._keys[j]])
         return self._got[j]
 
 
@@ -309,7 +317,8 @@ def load(file: str) -> Atlas | None:
     """The atlas in ``file`` (None when absent or of another format)."""
     if not os.path.exists(file):
         return None
-    return from_arrays(np.load(file, allow_pickle=False))    # kept open: nodes load lazily
+    with np.load(file, allow_pickle=False) as z:              # nodes: read when needed
+        return from_arrays(z, file)
 
 
 @dataclass
