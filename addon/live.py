@@ -122,6 +122,17 @@ class LastBake:
     width: int
     height: int
     seconds: float
+    tables: str = ""                 # where its tables came from (``plan.cache["hit"]``)
+
+
+#: ``plan.cache["hit"]`` -> what the readouts say of a bake's tables.
+TABLES_FROM = {"computed": "tables computed", "disk": "tables from the cache",
+               "memory": "tables in memory", "atlas": "turbidity atlas"}
+
+
+def tables_text(hit: object) -> str:
+    """What a bake's readout says of where its tables came from ('' if unknown)."""
+    return TABLES_FROM.get(str(hit), "")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -218,7 +229,7 @@ class Scheduler:
             r.message = message or r.message
 
     def finished(self, run: int, outcome: str, seconds: float | None = None,
-                 error: str | None = None) -> bool:
+                 error: str | None = None, tables: str = "") -> bool:
         """Bake ``run`` ended with ``outcome`` (:data:`OK`, :data:`CANCELLED`,
         :data:`FAILED` with ``error``). Returns whether its result is to be
         applied (the caller then reports the new :meth:`observe`)."""
@@ -231,7 +242,7 @@ class Scheduler:
             if current and (r.kind == PREVIEW or r.target != self.wanted):
                 return False
             self.shown = Shown(r.target.key, r.width, r.height, r.kind == PREVIEW)
-            self.last = LastBake(r.kind, r.width, r.height, float(seconds or 0.0))
+            self.last = LastBake(r.kind, r.width, r.height, float(seconds or 0.0), tables)
             self.error = None
             return True
         if outcome == FAILED:
@@ -239,13 +250,13 @@ class Scheduler:
             self.failed = r.target
         return False
 
-    def baked_outside(self, shown: Shown | None, seconds: float) -> None:
+    def baked_outside(self, shown: Shown | None, seconds: float, tables: str = "") -> None:
         """A full-size bake ran outside the scheduler (a render, a save) and
         the world shows ``shown`` now."""
         self.shown = shown
         if shown is not None:
             self.last = LastBake(PREVIEW if shown.preview else FULL, shown.width, shown.height,
-                                 float(seconds))
+                                 float(seconds), tables)
         self.error = None
 
     def failed_outside(self, target: Target, error: str) -> None:
@@ -358,7 +369,7 @@ def readout(status: Status, live: bool) -> list[tuple[str, str]]:
     if status.last is not None:
         b = status.last
         lines.append(("SORTTIME", (f"Last bake: {b.kind} {b.width}\u00d7{b.height} in "
-                                   f"{b.seconds:.2f} s")))
+                                   f"{b.seconds:.2f} s" + (f", {b.tables}" if b.tables else ""))))
     return lines
 
 

@@ -231,13 +231,16 @@ def _start(scene: bpy.types.Scene, sch: live.Scheduler, start: live.Start) -> No
 def _collect(scene: bpy.types.Scene, sch: live.Scheduler, run: _Running) -> None:
     del _running[scene.as_pointer()]
     job, start = run.job, run.start
+    tables = ""
     if job.error is None and not job.cancelled:
         outcome, seconds = live.OK, float(job.result.timings.get("total_s", 0.0))
+        tables = live.tables_text(job.result.plan.cache.get("hit"))
         _remember(run.exr_path, run.existed)
     else:
         outcome, seconds = (live.CANCELLED if job.cancelled else live.FAILED), None
     applied = sch.finished(start.run, outcome, seconds,
-                           jobs.error_text(job.error) if job.error is not None else None)
+                           jobs.error_text(job.error) if job.error is not None else None,
+                           tables)
     if applied:
         try:
             sky.assign_result(scene, job.result, run.colorspace, baked=start.target,
@@ -304,7 +307,8 @@ def bake_now(scene: bpy.types.Scene, why: str) -> str | None:
         return jobs.error_text(ex)
     _remember(req.output_exr, existed)
     seconds = float(result.timings.get("total_s", 0.0))
-    sch.baked_outside(sky.shown(scene.world), seconds)
+    sch.baked_outside(sky.shown(scene.world), seconds,
+                      live.tables_text(result.plan.cache.get("hit")))
     _log(scene, live.FULL, wanted.width, wanted.height, live.OK, seconds, why)
     return None
 

@@ -24,7 +24,7 @@ import bpy
 from bpy.props import BoolProperty
 from bpy.types import Operator
 
-from . import compare, jobs, meter, properties, request, sky, sun_lamp, timelapse, world
+from . import compare, jobs, live, meter, properties, request, sky, sun_lamp, timelapse, world
 
 if TYPE_CHECKING:
     from ..core.bake import BakeResult
@@ -89,17 +89,13 @@ class SKYBAKE_OT_bake(_BakeOperator, Operator):
                           pack=self._pack)
         sun = result.sun
         req = self._request
-        tables = _TABLES_FROM.get(str(result.plan.cache.get("hit")), "")
+        tables = live.tables_text(result.plan.cache.get("hit"))
+        tables = f" ({tables})" if tables else ""
         self.report({'INFO'}, (
             f"Skybake: {req.width}\u00d7{req.height} {req.model} sky in "
             f"{result.timings.get('total_s', 0.0):.1f} s{tables}; sun {sun.elevation_deg:.1f}"
             f"\u00b0 up, azimuth {sun.azimuth_deg:.1f}\u00b0, {sun.irradiance_w_m2:.1f} W/m\u00b2"))
         return {'FINISHED'}
-
-
-#: Where a bake's tables came from (``plan.cache["hit"]``), for its report.
-_TABLES_FROM = {"computed": " (tables computed)", "disk": " (tables from the cache)",
-                "memory": " (tables in memory)", "atlas": " (turbidity atlas)"}
 
 
 class SKYBAKE_OT_sync_sun(_BakeOperator, Operator):

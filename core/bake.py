@@ -147,6 +147,8 @@ def build_model(plan: Plan, request: BakeRequest,
     if key in _MODEL_CACHE:
         _MODEL_CACHE.move_to_end(key)
         plan.cache["status"] = "in memory (model reused from an earlier bake)"
+        if models.model_class(plan.model).precompute.tables:
+            plan.cache["hit"] = "memory"
         return _MODEL_CACHE[key], True
     model = cls(plan.atmosphere, **opts)
     plan.cache["key"] = model.cache_key(plan.wavelengths_nm, plan.altitude_m) or plan.cache["key"]

@@ -447,6 +447,11 @@ SCENARIO = addon_scenario.script(r'''
     R["live_pumped"] = pump()
     R["live_runs"] = list(live_bake.history)[n0:]
     R["live_state"] = sky_mod.state(scene)
+    R["live_readout"] = [t for _, t in import_module(MOD + ".addon.live").readout(
+        live_bake.status(scene), True)]
+    core_bake.clear_model_cache()            # where a fresh bake of these settings gets tables
+    R["live_tables_fresh"] = {k: str(v) for k, v in core_bake.bake(req_mod.build_request(
+        scene, output_exr=None, model="bruneton08")).plan.cache.items()}
     R["live_tree_same"] = before == tree_ids()
     img = world_mod.current_image(scene.world)
     ref = reference()
@@ -1075,6 +1080,11 @@ def test_live_burst_of_edits_gives_one_full_bake_of_the_final_settings(scenario)
     assert img["blender_err"] <= 1e-6 * img["ref_max"]
     assert img["lamp_energy"] == pytest.approx(img["ref_energy"], rel=1e-5)   # the Sun too
     assert _get(scenario, "live_final_time") == pytest.approx(15.1, abs=1e-5)
+    assert _get(scenario, "live_readout")[-1].startswith("Last bake: full 128\u00d764 in ")
+    # these settings with bruneton08 (earth seen from the ground), baked afresh in the
+    # add-on: the tables come from the turbidity atlas that ships in the zip
+    fresh = _get(scenario, "live_tables_fresh")
+    assert fresh.get("hit") == "atlas", fresh
 
 
 @pytest.mark.blender

@@ -347,6 +347,11 @@ def test_readout_texts():
     lines = live.readout(st, live=True)
     assert lines[0] == ("CHECKMARK", "Sky current, 1024\u00d7512")
     assert lines[-1] == ("SORTTIME", "Last bake: full 1024\u00d7512 in 0.21 s")
+    st = live.Status(live.CURRENT, shown, None, False,
+                     live.LastBake("full", 1024, 512, 0.214, live.tables_text("atlas")), None)
+    assert live.readout(st, live=True)[-1] == (
+        "SORTTIME", "Last bake: full 1024\u00d7512 in 0.21 s, turbidity atlas")
+    assert live.tables_text("computed") == "tables computed" and live.tables_text(None) == ""
     run = live.Run(3, live.Target("b", 1024, 512), live.FULL, 1024, 512, 0.0, progress=0.4,
                    message="computing the sky")
     st = live.Status(live.PREVIEW_SHOWN, live.Shown("b", 512, 256, True), run, False, None, None)
