@@ -11,7 +11,8 @@ Run on demand::
 For each case (preset@turbidity, or preset@turbidity@albedo) and sun elevation: the relative RMS
 difference of spectral radiance over the sky dome (a Fibonacci set of upward
 directions), sqrt(mean((L_atlas - L_computed)^2)) / sqrt(mean(L_computed^2)),
-its largest relative difference in one direction and wavelength, and the time
+its largest relative difference in one direction and wavelength (over the suns
+at and above the horizon, and below it), and the time
 each path takes to get its tables (in this process, one core pool; the first
 case also pays for reading the atlas file). Nodes of the atlas differ only by
 its 12-bit rounding; between nodes by its interpolation.
@@ -129,15 +130,17 @@ def leave_one_out(log=print):
 
 def markdown(rows):
     head = " | ".join(f"{el:g} deg" for el in ELEVATIONS_DEG)
-    out = [f"| case | T | albedo | atlas / computed tables | {head} | largest |",
-           "|---|---|---|---|" + "---|" * len(ELEVATIONS_DEG) + "---|"]
+    out = [(f"| case | T | albedo | atlas / computed tables | {head} | largest, sun up | "
+            "largest, sun down |"),
+           "|---|---|---|---|" + "---|" * len(ELEVATIONS_DEG) + "---|---|"]
     for r in rows:
         cells = " | ".join(f"{100 * rms:.3f} %" for _, rms, _ in r["errors"])
-        mx = max(m for _, _, m in r["errors"])
+        up = max(m for el, _, m in r["errors"] if el >= 0)
+        down = max((m for el, _, m in r["errors"] if el < 0), default=0.0)
         alb = "own" if r["albedo"] is None else f"{r['albedo']:g}"
         out.append(f"| {r['case'].split('@')[0]} | {r['turbidity']:.3g} | {alb} | "
                    f"{r['atlas_s']:.2f} s / {r['computed_s']:.1f} s | {cells} | "
-                   f"{100 * mx:.2f} % |")
+                   f"{100 * up:.2f} % | {100 * down:.2f} % |")
     return "\n".join(out)
 
 
