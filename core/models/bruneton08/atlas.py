@@ -4,14 +4,16 @@ and ground albedo.
 The panel's turbidity slider changes only the amount of a preset's aerosol
 (``Atmosphere.with_turbidity``), its albedo control only the ground.
 Everything else the bake needs for a camera on the ground is cheap to
-compute (the optical-depth table and the single-scattering slice, 0.1-0.3
-s); the orders >= 2 are the cost (3 s for a clear sky, 15-20 s for a hazy
-one, on two cores). An atlas holds, for one preset (its *family*: the
-preset with any amount of its one aerosol and any constant ground albedo),
-the ground-level slice that the renderer reads -- the orders >= 2 table at
-the bottom r node and the sky irradiance at the two lowest -- at turbidity
-nodes, at one ground albedo (one file per albedo: 0, the preset's own, 1),
-computed by this engine with its default settings (``tools/make_atlas.py``).
+compute (the optical-depth table and the single-scattering slice); the
+orders >= 2 are the cost: a ground camera's tables take 2.7-21.5 s computed
+and 0.13-0.49 s with orders >= 2 from the atlas, on two cores
+(benchmarks/atlas_accuracy.py, docs/bench_bruneton.md). An atlas holds, for
+one preset (its *family*: the preset with any amount of its one aerosol and
+any constant ground albedo), the ground-level slice that the renderer reads
+-- the orders >= 2 table at the bottom r node and the sky irradiance at the
+two lowest -- at turbidity nodes, at one ground albedo (one file per albedo:
+0, the preset's own, 1), computed by this engine with its default settings
+(``tools/make_atlas.py``).
 A bake whose atmosphere is a member, at a turbidity within the nodes, reads
 the table from the atlases instead of computing it:
 
@@ -53,7 +55,8 @@ import numpy.typing as npt
 
 from . import spectral
 from .mappings import Grid
-from .single import phase_groups, single_scattering_table
+from .precompute import compute_single_scattering, compute_transmittance
+from .single import phase_groups
 from .tables import ENGINE_VERSION, Tables, TableSettings
 from .transmittance import OpticalDepthTable
 
@@ -187,7 +190,7 @@ class Section:
             log_t = log_t + wj * _log(decode(self.planes[j], self.shape))
             log_e = log_e + wj * _log(self.irradiance[j])
         if B is not None and sub is not None:
-            M = B @ np.linalg.pinv(B[sub])                 # (W, K), as spectral.expand
+            M = spectral.expansion_matrix(B, sub)
             log_t, log_e = log_t @ M.T, log_e @ M.T
         near = max(w, key=lambda p: abs(p[1]))[0]
         return (np.exp(log_t).astype(np.float32), np.exp(log_e).astype(np.float32),
@@ -277,14 +280,14 @@ def from_arrays(a: Any, file: str | None = None) -> Atlas | None:
 
 
 class _Planes(Sequence):
-    """A section's encoded node tables, read from the file when first asked for
-    (a bake reads four of them at most)."""
+    """A section's encoded node tables, read each time one is asked for (a bake
+    reads four per albedo file at most; kept, a slider dragged across the atlas
+    would keep up to 100 MB of them)."""
 
     def __init__(self, source: Any, keys: list[str]) -> None:
         # source: a mapping of arrays, or the path of an npz file, opened for each read
         # and closed again (an open file would keep Windows from updating the add-on)
         self._source, self._keys = source, keys
-        self._got: dict[int, np.ndarray] = {}
 
     def __len__(self) -> int:
         return len(self._keys)
@@ -292,14 +295,11 @@ class _Planes(Sequence):
     def __getitem__(self, j):
         if isinstance(j, slice):
             return [self[i] for i in range(len(self))[j]]
-        j = range(len(self))[j]
-        if j not in self._got:
-            if isinstance(self._source, str):
-                with np.load(self._source, allow_pickle=False) as z:
-                    self._got[j] = np.asarray(z[self._keys[j]])
-            else:
-                self._got[j] = np.asarray(self._source[self._keys[j]])
-        return self._got[j]
+        key = self._keys[range(len(self))[j]]
+        if isinstance(self._source, str):
+            with np.load(self._source, allow_pickle=False) as z:
+                return np.asarray(z[key])
+        return np.asarray(self._source[key])
 
 
 def path(preset: str, albedo: float | None = None) -> str:
@@ -386,12 +386,14 @@ def albedo_rational(values: Sequence[np.ndarray], nodes: Sequence[float], a: flo
 
 
 def tables(atm: Atmosphere, wavelengths_nm: npt.ArrayLike, st: TableSettings,
-           mst: TableSettings | None, altitudes_m: Sequence[float] | None) -> Tables | None:
+           mst: TableSettings | None, altitudes_m: Sequence[float] | None,
+           hit: Hit | None = None) -> Tables | None:
     """The tables of a ground camera's bake with orders >= 2 from an atlas (None
     where no atlas holds them): the optical depths and the single-scattering
     slice computed, the orders >= 2 and the sky irradiance read from the atlas
     and expanded to every wavelength (``spectral.expand``)."""
-    hit = find(atm, wavelengths_nm, st, mst, altitudes_m)
+    if hit is None:
+        hit = find(atm, wavelengths_nm, st, mst, altitudes_m)
     if hit is None:
         return None
     at, sec = hit.parts[0]
@@ -405,13 +407,13 @@ def tables(atm: Atmosphere, wavelengths_nm: npt.ArrayLike, st: TableSettings,
         depth = OpticalDepthTable.from_arrays(atm, np.einsum("rmc,cw->rmw", cols, co.extinction),
                                               cols, co.extinction)
     else:
-        depth = OpticalDepthTable(atm, co.extinction, st.transmittance_r, st.transmittance_mu)
+        depth = compute_transmittance(atm, co.extinction, st)
     groups = phase_groups(atm)
     fgrid, mgrid = Grid.from_settings(atm, st), Grid.from_settings(atm, mst)
-    r_values = np.unique(atm.bottom_radius_m + np.asarray(altitudes_m, float))
-    single, _ = single_scattering_table(atm, fgrid, r_values, depth, co.extinction,
-                                        co.scattering, [g[1] for g in groups], st.ray_samples,
-                                        np.dtype(st.dtype))
+    _, _, single, r_values = compute_single_scattering(
+        atm, co, [g[1] for g in groups], depth, mgrid, fgrid, st, mst, altitudes_m,
+        need_multiple=False, timings={})
+    assert r_values is not None
     # the same spectral fit as the precompute's (find checked the wavelengths)
     B = spectral.basis(atm, wl) if at.sub.size < wl.size else None
     got = [s_.at(T, B, a_.sub) if B is not None else s_.at(T) for a_, s_ in hit.parts]

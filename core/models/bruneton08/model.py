@@ -154,6 +154,7 @@ class Bruneton08(SkyModel):
         self.use_cache = o["use_cache"]
         self.cache_dir = o["cache_dir"]
         self._tables: dict[str, Tables] = {}
+        self._atlas_hits: dict[tuple, atlas_mod.Hit | None] = {}
         self.last_cache_hit: str | None = None
 
     # -- precompute ------------------------------------------------------------
@@ -168,9 +169,19 @@ class Bruneton08(SkyModel):
         return k + "-atlas" if self._atlas_holds(wavelengths_nm, altitude_m) else k
 
     def _atlas_holds(self, wavelengths_nm, altitude_m) -> bool:
-        return self.use_atlas and atlas_mod.find(
-            self.atmosphere, wavelengths_nm, self.settings, self.multiple_settings,
-            self._altitudes(altitude_m)) is not None
+        return self._atlas_hit(wavelengths_nm, altitude_m) is not None
+
+    def _atlas_hit(self, wavelengths_nm, altitude_m) -> atlas_mod.Hit | None:
+        """``atlas.find`` for this grid and altitude, looked up once (the cache key
+        asks for it several times a bake)."""
+        if not self.use_atlas:
+            return None
+        key = (tuple(float(w) for w in np.asarray(wavelengths_nm, float)), float(altitude_m))
+        if key not in self._atlas_hits:
+            self._atlas_hits[key] = atlas_mod.find(
+                self.atmosphere, wavelengths_nm, self.settings, self.multiple_settings,
+                self._altitudes(altitude_m))
+        return self._atlas_hits[key]
 
     def prepare(self, wavelengths_nm: npt.ArrayLike, altitude_m: float = 0.0,
                 progress: Callable[[float, str], None] | None = None) -> str:
@@ -228,7 +239,7 @@ class Bruneton08(SkyModel):
         t0 = time.perf_counter()
         if k.endswith("-atlas"):
             tab_a = atlas_mod.tables(self.atmosphere, wl, self.settings, self.multiple_settings,
-                                     alts)
+                                     alts, self._atlas_hit(wl, altitude_m))
             if tab_a is not None:                 # never written to the disk cache
                 self.last_cache_hit = "atlas"
                 self.timings["precompute_s"] = time.perf_counter() - t0

@@ -19,7 +19,7 @@ import numpy as np
 
 from ...atmosphere import Atmosphere
 
-__all__ = ["basis", "choose", "expand"]
+__all__ = ["basis", "choose", "expand", "expansion_matrix"]
 
 #: Relative singular value below which a basis function is dropped as redundant.
 RANK_TOL = 1e-6
@@ -59,6 +59,12 @@ def choose(n_wavelengths: int, n_functions: int, at_most: int) -> np.ndarray | N
     return np.unique(np.round(np.linspace(0, n_wavelengths - 1, k)).astype(int))
 
 
+def expansion_matrix(B: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """(W, K): log values at the wavelengths ``index`` -> their least-squares fit by
+    the functions ``B`` (W, F) at all W wavelengths."""
+    return B @ np.linalg.pinv(B[index])
+
+
 def expand(table: np.ndarray, B: np.ndarray, index: np.ndarray) -> np.ndarray:
     """``table`` (..., K) at the wavelengths ``index`` -> (..., W) at all of them: per
     texel, log(table) fitted by least squares with the functions ``B`` (W, F).
@@ -66,7 +72,7 @@ def expand(table: np.ndarray, B: np.ndarray, index: np.ndarray) -> np.ndarray:
     largest before the logarithm."""
     t = np.asarray(table, dtype=np.float64)
     floor = 1e-30 * max(float(np.nanmax(t)) if t.size else 0.0, 1e-300)
-    M = B @ np.linalg.pinv(B[index])                  # (W, K): log values -> all wavelengths
+    M = expansion_matrix(B, index)
     with np.errstate(invalid="ignore"):
         out = np.exp(np.log(np.maximum(t, floor)) @ M.T)
     return out.astype(table.dtype)
