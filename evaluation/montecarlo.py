@@ -34,17 +34,20 @@ Method (docs/reference.md, "The Monte Carlo solver"):
   (``montecarlo_optics.PhaseSampler``) chosen in proportion to its share of
   the scattering, the one-sample mixture density in the weight, or
   cosine-weighted from the Lambertian ground (weight x albedo); Russian
-  roulette against the path's weight after its first vertex.
+  roulette once the path's weight falls below its weight after the first
+  vertex (below 1 % of it with the sun below the horizon).
 * Defensive mixtures (each sample's weight divides by the mixture's density,
   so they move samples, not the expectation): half of the vertices after
   the first are drawn from the pieces of their ray in proportion to the
   collision probability times a tabulated sun transmittance
   (``montecarlo_optics.SunlitTable``, a sampling density only); with the sun
-  below the camera's horizon half of the first vertices are drawn uniformly
-  along the view ray; at vertices in the planet's shadow half of the new
-  directions come from a lobe about the twilight glow, and at sunlit
-  vertices of an atmosphere with a forward-peaked phase function a quarter
-  from the phase functions about the sun (the aureole).
+  below the camera's horizon half of the first vertices in proportion to the
+  collision probability times a tabulated in-scattering source, and at
+  vertices in the planet's shadow half of the new directions from a table of
+  where the twilight glow comes from (``montecarlo_guide.GlowGuide``); at
+  sunlit vertices of an atmosphere with a forward-peaked phase function a
+  quarter of the directions from the phase functions about the sun (the
+  aureole).
 * The sun is the uniform disc of the atmosphere's angular radius by
   default (``sun="disc"``: single scattering averages 32 points of the disc,
   each shadow ray a random point of it) or the point at its centre
@@ -63,6 +66,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..core.geometry import intersects_ground, normalize
+from .montecarlo_guide import GlowGuide
 from .montecarlo_optics import (
     Medium,
     PhaseSampler,
@@ -84,14 +88,19 @@ CATEGORIES = ("volume_order2", "volume_order3", "volume_orders4+", "ground_order
 SUN_MODELS = ("disc", "point")
 #: Share of the vertices after the first drawn towards sunlit pieces of their ray.
 SUNLIT_SHARE = 0.5
-#: Share of the new directions at shadowed vertices drawn about the twilight glow,
-#: and that lobe's concentration and upward tilt (``_scatter``).
+#: Share of the new directions at shadowed vertices drawn from the tabulated
+#: twilight glow (``montecarlo_guide.GlowGuide``).
 GUIDE_SHARE = 0.5
-GUIDE_KAPPA = 40.0
-GUIDE_TILT_RAD = np.radians(4.0)
 #: Share of the new directions at sunlit vertices drawn about the sun when a phase
 #: function is forward-peaked (g >= 0.5).
 SUN_LOBE_SHARE = 0.25
+#: A path plays Russian roulette once its weight falls below this share of its
+#: weight after the first vertex, and survives with the ratio. With the sun below
+#: the camera's horizon a lower threshold: there a path's weight falls as it heads
+#: for the distant sunlit air, and the few survivors of a roulette at the first
+#: vertex's weight were the heavy tail of the estimate (up to 1000 times the mean).
+ROULETTE_WEIGHT = 1.0
+TWILIGHT_ROULETTE_WEIGHT = 0.01
 
 
 @dataclass
@@ -147,11 +156,17 @@ class MonteCarloSolver:
         self.chunk, self.workers, self.max_vertices = chunk, workers, max_vertices
         self.samplers = {c: PhaseSampler(self.medium.phases[c]) for c in self.medium.scatterers}
         self._sunlit: SunlitTable | None = None
+        self._guide: GlowGuide | None = None
 
     def sunlit_table(self) -> SunlitTable:
         if self._sunlit is None:
             self._sunlit = SunlitTable(self.medium)
         return self._sunlit
+
+    def glow_guide(self) -> GlowGuide:
+        if self._guide is None:
+            self._guide = GlowGuide(self.medium, self.sunlit_table())
+        return self._guide
 
     # -- geometry of the camera ---------------------------------------------------------
     def _start(self, view_dirs, altitude_m):
@@ -211,6 +226,7 @@ class MonteCarloSolver:
         T2 = np.zeros((N, W))
         vertices = truncated = 0
         if self.max_order is None or self.max_order >= 2:
+            self.glow_guide()                    # built once, before any worker forks
             n_chunks = -(-int(paths) // self.chunk)
             sizes = [min(self.chunk, int(paths) - i * self.chunk) for i in range(n_chunks)]
             seeds = np.random.SeedSequence(int(seed)).spawn(n_chunks)
@@ -272,12 +288,13 @@ def _free_flight(med: Medium, x, d, rng, rays=None, sunlit=None):
 
     ``rays``: (starts, directions, row of each path) when many paths share a
     few rays (the view rays), whose optical depth is then computed once.
-    ``sunlit``: (SunlitTable, sun direction): draw half of the vertices from
-    the pieces of the ray in proportion to their collision probability times
-    the table's sun transmittance (a defensive mixture with the free path:
-    twilight light comes from the few sunlit pieces); "length": half of them
-    uniformly along the ray (the view rays of a sun below the horizon, whose
-    high, thin stretch is where the twilight glow is scattered). Returns (t, ground,
+    ``sunlit``: (table, sun direction): draw half of the vertices from the
+    pieces of the ray in proportion to their collision probability times
+    table(radius, mu_s) at the piece's middle (a defensive mixture with the
+    free path): ``SunlitTable``'s sun transmittance for the vertices after the
+    first (twilight light comes from the few sunlit pieces), the glow table's
+    in-scattering source (``GlowGuide.source``) for the first vertex of a view
+    ray with the sun below the horizon. Returns (t, ground,
     weight factor (P, W), alive): distance, whether the vertex is on the
     ground, exp(-tau(t)) / density for every wavelength, and False where no
     vertex can be drawn (a ray through empty space).
@@ -301,15 +318,12 @@ def _free_flight(med: Medium, x, d, rng, rays=None, sunlit=None):
     beta = np.zeros(P)
     if sunlit is not None:
         br = seg.breaks[row]
-        if sunlit == "length":
-            mass = br[:, 1:] - br[:, :-1]
-        else:
-            table, sun = sunlit
-            mid = 0.5 * (br[:, 1:] + br[:, :-1])
-            rm = radius_along(seg.r[row, None], seg.mu[row, None], mid)
-            mus = ((xs[row] @ sun)[:, None] + mid * (ds[row] @ sun)[:, None]) / rm
-            Tb = np.mean(np.exp(-tau[row]), axis=2)            # (P, M + 1)
-            mass = np.maximum(Tb[:, :-1] - Tb[:, 1:], 0.0) * table(rm, mus)
+        table, sun = sunlit
+        mid = 0.5 * (br[:, 1:] + br[:, :-1])
+        rm = radius_along(seg.r[row, None], seg.mu[row, None], mid)
+        mus = ((xs[row] @ sun)[:, None] + mid * (ds[row] @ sun)[:, None]) / rm
+        Tb = np.mean(np.exp(-tau[row]), axis=2)                # (P, M + 1)
+        mass = np.maximum(Tb[:, :-1] - Tb[:, 1:], 0.0) * table(rm, mus)
         cm = np.cumsum(mass, axis=1)
         tot = cm[:, -1]
         beta = np.where(tot > 0, SUNLIT_SHARE, 0.0)
@@ -366,16 +380,19 @@ def _scatter(solver, rho, x, xr, d, sun, rng):
     the scattering; the same phase functions about the sun at sunlit vertices
     of an atmosphere with a forward-peaked phase function (``SUN_LOBE_SHARE``:
     the next vertex's sun estimate multiplies by the phase function about the
-    sun, so paths into the aureole are drawn as often as they matter); and a
-    von Mises-Fisher lobe about the twilight glow at vertices in the planet's
-    shadow (``_lobes``).
+    sun, so paths into the aureole are drawn as often as they matter); and the
+    tabulated twilight glow at vertices in the planet's shadow
+    (``GUIDE_SHARE``, ``montecarlo_guide.GlowGuide``).
     """
     med = solver.medium
     V, W = d.shape[0], med.n_wavelengths
     sc = med.scatterers
     a = np.stack([rho[c] * med.sca[c].mean() for c in sc])            # (Cs, V)
     a /= np.maximum(a.sum(axis=0, keepdims=True), 1e-300)
-    centre, kappa, share, shadow = _lobes(solver, x, xr, sun)
+    mus = np.clip(np.sum(x * sun[None, :], axis=1) / xr, -1.0, 1.0)
+    shadow = intersects_ground(xr, mus, med.bottom)
+    g = max([getattr(med.phases[c], "g", 0.0) for c in sc] + [0.0])
+    share = np.where(shadow, GUIDE_SHARE, SUN_LOBE_SHARE if g >= 0.5 else 0.0)
     about_sun = ~shadow & (rng.random(V) < share)
     axis = np.where(about_sun[:, None], sun[None, :], d)
     pick = np.sum(rng.random(V)[None, :] > np.cumsum(a, axis=0)[:-1], axis=0)
@@ -387,11 +404,9 @@ def _scatter(solver, rho, x, xr, d, sun, rng):
             cos_t[m] = solver.samplers[c].sample(u[m])
     new = rotate(axis, cos_t, 2.0 * np.pi * rng.random(V))
     glow = shadow & (rng.random(V) < share)
-    if np.any(glow):
-        k = kappa[glow]
-        uu = rng.random(k.size)
-        cw = 1.0 + np.log(uu + (1.0 - uu) * np.exp(-2.0 * k)) / k
-        new[glow] = rotate(centre[glow], np.clip(cw, -1.0, 1.0), 2.0 * np.pi * rng.random(k.size))
+    guide = solver.glow_guide() if np.any(shadow) else None
+    if guide is not None and np.any(glow):
+        new[glow] = guide.sample(x[glow], xr[glow], sun, rng)
     cos_t = np.clip(np.sum(new * d, axis=1), -1.0, 1.0)
     cos_s = np.clip(new @ sun, -1.0, 1.0)
     q = np.zeros(V)
@@ -401,30 +416,10 @@ def _scatter(solver, rho, x, xr, d, sun, rng):
         q += a[ci] * solver.samplers[c].pdf(cos_t)
         q_s += a[ci] * solver.samplers[c].pdf(cos_s)
         f += (rho[c] * med.phases[c](cos_t))[:, None] * med.sca[c][None, :]
-    vmf = kappa / (2.0 * np.pi * -np.expm1(-2.0 * kappa)) * np.exp(
-        kappa * (np.sum(new * centre, axis=1) - 1.0))
-    q = (1.0 - share) * q + share * np.where(shadow, vmf, q_s)
+    if guide is not None:
+        q_s[shadow] = guide.pdf(x[shadow], xr[shadow], sun, new[shadow])
+    q = (1.0 - share) * q + share * q_s
     return new, f / np.maximum(q, 1e-300)[:, None]
-
-
-def _lobes(solver, x, xr, sun):
-    """(centre (V, 3), concentration (V,), share (V,), in shadow (V,)) of the second
-    strategy of ``_scatter``: at vertices in the planet's shadow a von Mises-Fisher
-    lobe about the local horizontal towards the sun tilted up by ``GUIDE_TILT_RAD``,
-    elsewhere the phase functions about the sun when one is forward-peaked."""
-    med = solver.medium
-    up = x / xr[:, None]
-    mus = np.clip(up @ sun, -1.0, 1.0)
-    shadow = intersects_ground(xr, mus, med.bottom)
-    g = max([getattr(med.phases[c], "g", 0.0) for c in med.scatterers] + [0.0])
-    centre = np.broadcast_to(sun, x.shape).copy()
-    kappa = np.full(xr.size, GUIDE_KAPPA)
-    share = np.where(shadow, GUIDE_SHARE, SUN_LOBE_SHARE if g >= 0.5 else 0.0)
-    if np.any(shadow):
-        h = sun[None, :] - mus[shadow, None] * up[shadow]
-        h /= np.maximum(np.sqrt(np.sum(h * h, axis=1)), 1e-300)[:, None]
-        centre[shadow] = np.cos(GUIDE_TILT_RAD) * h + np.sin(GUIDE_TILT_RAD) * up[shadow]
-    return centre, kappa, share, shadow
 
 
 def trace_chunk(solver: MonteCarloSolver, x0, v, sun, n, seedseq, ground=True):
@@ -447,13 +442,15 @@ def trace_chunk(solver: MonteCarloSolver, x0, v, sun, n, seedseq, ground=True):
     max_order = solver.max_order or np.iinfo(np.int64).max
     alpha = med.sun_radius_rad if solver.sun == "disc" else 0.0
     sunlit = solver.sunlit_table()
+    dusk = sun[2] < 0                            # the sun below the camera's horizon
+    roulette = TWILIGHT_ROULETTE_WEIGHT if dusk else ROULETTE_WEIGHT
     vertices = 0
     for _gen in range(solver.max_vertices):
         if pid.size == 0:
             break
         vertices += pid.size
         rays = (x0, v, pid // n) if _gen == 0 else None
-        mix = (sunlit, sun) if _gen > 0 else ("length" if sun[2] < 0 else None)
+        mix = (sunlit, sun) if _gen > 0 else ((solver.glow_guide().source, sun) if dusk else None)
         t, on_ground, fac, alive = _free_flight(med, x, d, rng, rays, mix)
         w = w * fac
         x = x + t[:, None] * d
@@ -502,7 +499,7 @@ def trace_chunk(solver: MonteCarloSolver, x0, v, sun, n, seedseq, ground=True):
         if _gen == 0:
             wref = np.maximum(wmax, 1e-300)
         else:
-            p_s = np.minimum(1.0, wmax / wref)
+            p_s = np.minimum(1.0, wmax / (roulette * wref))
             survive = rng.random(pid.size) < p_s
             w = w / np.maximum(p_s, 1e-300)[:, None]
             cont &= survive

@@ -42,7 +42,7 @@ AZIMUTHS_DEG = (0.0, 60.0, 120.0, 180.0)
 BANDS = ((0.0, 30.0), (30.0, 60.0), (60.0, 80.0), (80.0, 88.0))
 SEED = 20261217
 #: Part of the cache key of the Monte Carlo results: bump when the solver's sampling changes.
-MC_VERSION = 2
+MC_VERSION = 3
 
 
 def atmosphere(name: str):

@@ -234,8 +234,9 @@ def test_forward_peaked_aerosol_agrees_with_discrete_ordinates():
 
 
 def test_twilight_sampling_mixtures_do_not_change_the_expectation(monkeypatch):
-    # The sunlit-piece, along-the-ray and twilight-glow mixtures only move samples:
-    # with and without them the same twilight sky (sun 3 deg down) within errors.
+    # The sunlit-piece, first-vertex source and twilight-glow mixtures and the
+    # twilight roulette only move samples: with and without them the same
+    # twilight sky (sun 3 deg down) within errors.
     from skybake.evaluation import montecarlo as M
     atm = layer(1.2e-5, top=60000.0, radius=6.36e6, albedo=0.3,
                 profile=A.exponential_profile(8000.0))
@@ -244,6 +245,8 @@ def test_twilight_sampling_mixtures_do_not_change_the_expectation(monkeypatch):
     a = MonteCarloSolver(atm, [550.0]).radiance(v, s, paths=4096, seed=1)
     monkeypatch.setattr(M, "SUNLIT_SHARE", 0.0)
     monkeypatch.setattr(M, "GUIDE_SHARE", 0.0)
+    monkeypatch.setattr(M, "TWILIGHT_ROULETTE_WEIGHT", 1.0)
+    monkeypatch.setattr(M.GlowGuide, "source", lambda self, r, mu_s: np.zeros_like(r))
     b = MonteCarloSolver(atm, [550.0]).radiance(v, s, paths=4096, seed=2)
     assert np.all(np.abs(a.radiance - b.radiance) < 4.5 * np.hypot(a.stderr, b.stderr))
     assert np.all(a.stderr < 0.1 * a.radiance)
