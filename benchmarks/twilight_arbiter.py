@@ -4,8 +4,9 @@ against run time, and its convergence.
 Run on demand (never from the tests)::
 
     .venv/bin/python benchmarks/twilight_arbiter.py                    # -8, -12 deg, 4096 paths
-    .venv/bin/python benchmarks/twilight_arbiter.py --elevations -8 --paths 262144
+    .venv/bin/python benchmarks/twilight_arbiter.py --elevations=-8 --paths 262144
     .venv/bin/python benchmarks/twilight_arbiter.py --convergence      # n and 4n, two seeds
+    .venv/bin/python benchmarks/twilight_arbiter.py --engines m8.json,m12.json   # judge the engines
     PYTHONPATH=/path/to/other/tree .venv/bin/python benchmarks/twilight_arbiter.py   # another tree
 
 Camera on the ground, the diagnosis's 36 directions (view zenith 10-88 deg x
@@ -16,6 +17,10 @@ vertices, the median and largest standard error of a direction, the standard
 error of each band's mean relative radiance (sqrt(sum (s_i / L_i)^2) / n, the
 uncertainty of a band mean in the diagnosis's tables), and the paths and
 minutes the worst band needs for ``--goal`` per cent at this rate.
+
+``--engines FILE[,FILE...]``: instead of running, bruneton08 and the reference
+(default settings) against the saved runs (``--save``), runs of one sun
+elevation combined by inverse variance, in the diagnosis's table format.
 
 ``--convergence``: the same at ``--paths`` and four times as many with another
 seed; the standard errors' ratio (2 for 1 / sqrt(n)) and how many combined
@@ -72,6 +77,27 @@ def report(r, goal):
           f"{minutes:.1f} min at this rate")
 
 
+def engines(files, name):
+    """bruneton08 and the reference against the saved runs, per sun elevation."""
+    from skybake.evaluation import montecarlo_diagnosis as md
+    by_el: dict = {}
+    for f in files:
+        with open(f) as fh:
+            for r in json.load(fh)["runs"]:
+                by_el.setdefault(r["elevation"], []).append(r)
+    atm = md.atmosphere(name)
+    models = md._engines(atm)
+    print(md.HEADER.format(first="engine, sun"))
+    for el in sorted(by_el, reverse=True):
+        w = [1.0 / np.array(r["stderr"]) ** 2 for r in by_el[el]]
+        R = sum(wi * np.array(r["radiance"]) for wi, r in zip(w, by_el[el], strict=True)) / sum(w)
+        S = 1.0 / np.sqrt(sum(w))
+        paths = sum(r["paths"] for r in by_el[el])
+        for mname, model in models.items():
+            L, _ = md.engine_parts(model, atm, el)
+            print(md.stats_row(f"{mname}, {el:g} deg ({paths} paths)", md.error_stats(L, R, S)))
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--atmosphere", default="earth")
@@ -83,7 +109,12 @@ def main(argv=None):
                     help="per cent standard error per band (default 0.5 at -8, 1 at -12, else 1)")
     ap.add_argument("--convergence", action="store_true")
     ap.add_argument("--save", help="write the runs as JSON")
+    ap.add_argument("--engines", help="saved runs (comma-separated JSON files) to judge the "
+                    "engines against, instead of running")
     a = ap.parse_args(argv)
+    if a.engines:
+        engines(a.engines.split(","), a.atmosphere)
+        return
     runs = []
     for el in (float(x) for x in a.elevations.split(",")):
         goal = a.goal if a.goal is not None else GOALS.get(el, 1.0)
