@@ -115,7 +115,8 @@ SETTINGS_VARIANTS: dict[str, dict] = {"nu12": {"n_nu": 12}, "nu16": {"n_nu": 16}
                                       "nu48": {"n_nu": 48}, "mu192": {"n_mu": 192},
                                       "mus80": {"n_mu_s": 80}, "rays32": {"ray_samples": 32},
                                       "r32": {"n_r": 32}, "r32_mu192": {"n_r": 32, "n_mu": 192},
-                                      "density2": {"density_theta": 64, "density_phi": 24}}
+                                      "density2": {"density_theta": 64, "density_phi": 24},
+                                      "phi24": {"density_phi": 24}}
 
 
 def engine(name: str, elevations, max_orders: int | None = None,

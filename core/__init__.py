@@ -10,8 +10,9 @@ __version__ = "0.1.0"
 #: output change). A saved sky is re-baked when it changes; a new package
 #: version alone re-bakes nothing. 2: bruneton08 reads orders >= 2 at a fixed
 #: azimuth from the sun (``models.bruneton08.azimuth``; its tables are unchanged),
-#: and an elevated camera's low sky in twilight is integrated row by row.
-ENGINE_VERSION = 2
+#: and an elevated camera's low sky in twilight is integrated row by row. 3: the
+#: twilight orders >= 2 of bruneton08's tables (their engine version 8).
+ENGINE_VERSION = 3
 
 #: The subpackages, by the stages of a bake from the top down, then the leaf helpers.
 __all__ = ["cli", "batch", "pipeline", "nightlight", "models", "medium", "astro", "colour",

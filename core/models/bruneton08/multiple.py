@@ -178,7 +178,7 @@ def density_operators(mu_j: np.ndarray, grid: Grid, phases: Sequence[PhaseFuncti
     """
     key = (tuple(np.round(mu_j, 12)), tuple(np.round(grid.mu_s_nodes(), 12)),
            tuple(np.round(grid.nu_nodes(), 12)), tuple(phases), n_theta, n_phi, float(peak_g),
-           EXTEND_NU, MAX_EXTENSION)
+           EXTEND_NU, MAX_EXTENSION, TWILIGHT_MU_S, TWILIGHT_PHI_FACTOR)
     if _LAST_OPERATORS and _LAST_OPERATORS[0] == key:
         return _LAST_OPERATORS[1]
     nu_n = grid.nu_nodes()
@@ -187,7 +187,8 @@ def density_operators(mu_j: np.ndarray, grid: Grid, phases: Sequence[PhaseFuncti
     for mu_s in grid.mu_s_nodes():
         sq = np.sqrt(np.maximum((1 - mt ** 2) * (1 - mu_s ** 2), 0))
         nt = np.clip(np.tile(nu_n, len(mu_j)), mt * mu_s - sq, mt * mu_s + sq)
-        op = DensityOperator(mt, nt, mu_s, phases, n_theta, n_phi, peak_g)
+        n_phi_k = n_phi * TWILIGHT_PHI_FACTOR if mu_s < TWILIGHT_MU_S else n_phi
+        op = DensityOperator(mt, nt, mu_s, phases, n_theta, n_phi_k, peak_g)
         if EXTEND_NU:             # J is linear in the rows of K: extend the rows
             j2, a = nu_extension(nt.reshape(len(mu_j), -1), nu_n)
             rows = (np.arange(len(mu_j))[:, None] * grid.n_nu + j2).ravel()
@@ -197,6 +198,15 @@ def density_operators(mu_j: np.ndarray, grid: Grid, phases: Sequence[PhaseFuncti
     _LAST_OPERATORS[:] = [key, ops]
     return ops
 
+
+#: Sun zenith cosines below which (sun elevation < 2 deg) the density quadrature
+#: has ``TWILIGHT_PHI_FACTOR`` times the azimuths: with the sun down, a point's
+#: light comes from a glow a few degrees above its horizon towards the sun, whose
+#: brightness changes fast along each ring about the sun, and 12 azimuths over
+#: [0, pi] made order 2 4.6 % too bright at 550 nm with the sun 8 deg down (24: 2.1 %;
+#: docs/reference.md, "Twilight judged again").
+TWILIGHT_MU_S = float(np.sin(np.radians(2.0)))
+TWILIGHT_PHI_FACTOR = 2
 
 #: [key, operators] of the last ``density_operators`` call.
 _LAST_OPERATORS: list = []

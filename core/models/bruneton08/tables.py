@@ -29,7 +29,7 @@ if TYPE_CHECKING:
     from ...medium.atmosphere import Atmosphere
 
 #: Part of every table cache key: bump when a change alters table values.
-ENGINE_VERSION = 7
+ENGINE_VERSION = 8
 
 
 @dataclass

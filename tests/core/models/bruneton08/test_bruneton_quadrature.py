@@ -79,6 +79,24 @@ def test_split_polar_nodes_integrate_a_forward_peaked_phase_function(g):
         assert abs(total - 1.0) < 5e-3 and abs(total - 1.0) <= max(abs(plain - 1.0), 1e-5)
 
 
+def test_twilight_nodes_have_twice_the_azimuths():
+    """Below 2 deg of sun elevation the density quadrature has TWILIGHT_PHI_FACTOR
+    times the azimuths (the glow's brightness changes fast along each ring about a
+    sun below the horizon), elsewhere ``density_phi``; the weights still sum to the
+    sphere and the phase function still integrates to 1 on every row."""
+    from skybake.core.medium import phase
+    g = mappings.Grid(n_r=4, n_mu=16, n_mu_s=32, n_nu=8, bottom=6360e3, top=6420e3,
+                      mu_s_map="twilight", mu_s_min=-0.5)
+    ops = multiple.density_operators(multiple.mu_j_nodes(16), g, [phase.Rayleigh()], 32, 12,
+                                     0.0)
+    below = g.mu_s_nodes() < multiple.TWILIGHT_MU_S
+    assert below.sum() >= 10 and (~below).sum() >= 10
+    for op, b in zip(ops, below, strict=True):
+        assert op.src_mu.size == 32 * 12 * (multiple.TWILIGHT_PHI_FACTOR if b else 1)
+        assert op.src_w.sum() == pytest.approx(4 * np.pi, rel=1e-9)
+        np.testing.assert_allclose(op.raw_row_sums[0], 1.0, atol=2e-3)
+
+
 @pytest.mark.parametrize("sun_elevation_deg", [60.0, 10.0, 2.0, -3.0])
 def test_split_azimuths_integrate_the_ground_indicator_exactly(sun_elevation_deg):
     """On each ring around the sun the horizon is a step; nodes split at the crossing
@@ -173,3 +191,23 @@ def test_bruneton08_has_no_bias_against_monte_carlo(earth_engine, sun_elevation_
     se_mean = np.sqrt(np.sum((mc.stderr / mc.radiance) ** 2, axis=0)) / dirs.shape[0]
     assert np.all(se_mean < 0.002)                       # the test can see a 0.5 % bias
     assert np.all(np.abs(e.mean(axis=0)) < 0.002 + 2 * se_mean), e.mean(axis=0)
+
+
+def test_bruneton08_twilight_at_minus_8_deg_against_monte_carlo(earth_engine):
+    """Sun 8 deg down, the whole sky from the ground: the mean signed error per
+    wavelength within 2.5 % plus two standard errors of the (guided) Monte Carlo
+    mean. With 12 density azimuths at every mu_s node (engine version 7) it was
+    +1.7 / +4.2 / +3.8 % at 440 / 550 / 680 nm, with 24 below 2 deg +0.7 / +1.9 /
+    +1.6 % (docs/reference.md, "Twilight judged again")."""
+    from skybake.evaluation import montecarlo_diagnosis as D
+    from skybake.evaluation.montecarlo import MonteCarloSolver
+    atm, model = earth_engine
+    dirs = D.view_dirs()
+    s = D.sun_dir(-8.0)
+    mc = MonteCarloSolver(atm, D.WAVELENGTHS_NM, workers=2).radiance(
+        dirs, s, 0.0, paths=8192, seed=12)
+    L = model.radiance(dirs, s, 0.0, D.WAVELENGTHS_NM)
+    e = (L - mc.radiance) / mc.radiance
+    se_mean = np.sqrt(np.sum((mc.stderr / mc.radiance) ** 2, axis=0)) / dirs.shape[0]
+    assert np.all(se_mean < 0.01)                        # the test can see a 4 % excess
+    assert np.all(np.abs(e.mean(axis=0)) < 0.025 + 2 * se_mean), e.mean(axis=0)
