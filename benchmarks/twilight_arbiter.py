@@ -22,6 +22,14 @@ minutes the worst band needs for ``--goal`` per cent at this rate.
 (default settings) against the saved runs (``--save``), runs of one sun
 elevation combined by inverse variance, in the diagnosis's table format.
 
+``--order2 SETTINGS[,SETTINGS...]``: instead of running, bruneton08's order 2
+alone (``max_orders`` 2) with orders >= 2 settings changed (``n_r=32``,
+``density_phi=24``, ``n_r=32;n_mu=128``; "" for the defaults) against the
+Monte Carlo's order 2 of the diagnosis's cached runs
+(``montecarlo_diagnosis.mc_result``, ``--paths`` times 4 per direction), at
+``--elevations``; ``--twilight-phi-factor 1`` gives the twilight mu_s nodes
+the same density azimuths as the others (engine version 7).
+
 ``--convergence``: the same at ``--paths`` and four times as many with another
 seed; the standard errors' ratio (2 for 1 / sqrt(n)) and how many combined
 standard errors the two estimates differ by (seed independence).
@@ -98,6 +106,34 @@ def engines(files, name):
             print(md.stats_row(f"{mname}, {el:g} deg ({paths} paths)", md.error_stats(L, R, S)))
 
 
+def order2(variants, name, elevations, paths):
+    """bruneton08's order 2 with changed orders >= 2 settings against the Monte Carlo's."""
+    from dataclasses import replace
+
+    from skybake.core import models
+    from skybake.core.models.bruneton08 import default_multiple_settings
+    from skybake.evaluation import montecarlo_diagnosis as md
+    atm = md.atmosphere(name)
+    base = default_multiple_settings(atm)
+    print("| settings | sun | order 2, mean of itself 440 / 550 / 680 nm (%) |\n|---|---|---|")
+    for v in variants:
+        kw = {}
+        for item in filter(None, v.split(";")):
+            key, val = item.split("=")
+            kw[key] = type(getattr(base, key))(val)
+        m2 = models.get("bruneton08", atm, multiple_settings=replace(base, **kw),
+                        settings=dict(max_orders=2, order_tolerance=0.0), use_cache=False)
+        for el in elevations:
+            mc = md.mc_result(atm, el, paths)
+            _, o2 = md.engine_parts(m2, atm, el)
+            e = md.error_stats(o2, mc["c_volume_order2"], mc["e_volume_order2"])
+            print(f"| {v or 'default'} | {el:g} deg | {_pct_signed(e['mean_wl'])} |", flush=True)
+
+
+def _pct_signed(xs):
+    return " / ".join(f"{x:+.2f}" for x in xs)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--atmosphere", default="earth")
@@ -111,7 +147,17 @@ def main(argv=None):
     ap.add_argument("--save", help="write the runs as JSON")
     ap.add_argument("--engines", help="saved runs (comma-separated JSON files) to judge the "
                     "engines against, instead of running")
+    ap.add_argument("--order2", help="orders >= 2 settings to try (see the docstring)")
+    ap.add_argument("--twilight-phi-factor", type=int, default=None,
+                    help="with --order2: multiple.TWILIGHT_PHI_FACTOR (1: engine version 7)")
     a = ap.parse_args(argv)
+    if a.twilight_phi_factor is not None:
+        from skybake.core.models.bruneton08 import multiple
+        multiple.TWILIGHT_PHI_FACTOR = a.twilight_phi_factor
+    if a.order2 is not None:
+        order2(a.order2.split(","), a.atmosphere,
+               [float(x) for x in a.elevations.split(",")], a.paths)
+        return
     if a.engines:
         engines(a.engines.split(","), a.atmosphere)
         return
