@@ -127,11 +127,8 @@ def order2(variants, name, elevations, paths):
             mc = md.mc_result(atm, el, paths)
             _, o2 = md.engine_parts(m2, atm, el)
             e = md.error_stats(o2, mc["c_volume_order2"], mc["e_volume_order2"])
-            print(f"| {v or 'default'} | {el:g} deg | {_pct_signed(e['mean_wl'])} |", flush=True)
-
-
-def _pct_signed(xs):
-    return " / ".join(f"{x:+.2f}" for x in xs)
+            signed = " / ".join(md._fmt(x) for x in e["mean_wl"])
+            print(f"| {v or 'default'} | {el:g} deg | {signed} |", flush=True)
 
 
 def main(argv=None):

@@ -173,22 +173,28 @@ def earth_engine():
     return atm, models.get("bruneton08", atm, use_cache=False)
 
 
+def _sky_error_against_monte_carlo(earth_engine, sun_elevation_deg, paths, seed, workers):
+    """Relative error (N, W) of the engine on the diagnosis's 36 directions against the
+    Monte Carlo solver, and the standard error (W,) of its all-direction mean."""
+    from skybake.evaluation import montecarlo_diagnosis as D
+    from skybake.evaluation.montecarlo import MonteCarloSolver
+    atm, model = earth_engine
+    dirs = D.view_dirs()
+    s = D.sun_dir(sun_elevation_deg)
+    mc = MonteCarloSolver(atm, D.WAVELENGTHS_NM, workers=workers).radiance(
+        dirs, s, 0.0, paths=paths, seed=seed)
+    L = model.radiance(dirs, s, 0.0, D.WAVELENGTHS_NM)
+    se_mean = np.sqrt(np.sum((mc.stderr / mc.radiance) ** 2, axis=0)) / dirs.shape[0]
+    return (L - mc.radiance) / mc.radiance, se_mean
+
+
 @pytest.mark.parametrize("sun_elevation_deg", [90.0, 5.0])
 def test_bruneton08_has_no_bias_against_monte_carlo(earth_engine, sun_elevation_deg):
     """The whole sky seen from the ground: the mean signed error per wavelength is
     within 0.2 % plus two standard errors of the Monte Carlo mean (before the
     horizon-split quadrature and the twilight mu_s grid it was +0.5 % at 550/680 nm
     with the sun overhead and -0.6 % at 5 deg, docs/reference.md)."""
-    from skybake.evaluation import montecarlo_diagnosis as D
-    from skybake.evaluation.montecarlo import MonteCarloSolver
-    atm, model = earth_engine
-    dirs = D.view_dirs()
-    s = D.sun_dir(sun_elevation_deg)
-    mc = MonteCarloSolver(atm, D.WAVELENGTHS_NM, workers=1).radiance(
-        dirs, s, 0.0, paths=4096, seed=11)
-    L = model.radiance(dirs, s, 0.0, D.WAVELENGTHS_NM)
-    e = (L - mc.radiance) / mc.radiance
-    se_mean = np.sqrt(np.sum((mc.stderr / mc.radiance) ** 2, axis=0)) / dirs.shape[0]
+    e, se_mean = _sky_error_against_monte_carlo(earth_engine, sun_elevation_deg, 4096, 11, 1)
     assert np.all(se_mean < 0.002)                       # the test can see a 0.5 % bias
     assert np.all(np.abs(e.mean(axis=0)) < 0.002 + 2 * se_mean), e.mean(axis=0)
 
@@ -199,15 +205,6 @@ def test_bruneton08_twilight_at_minus_8_deg_against_monte_carlo(earth_engine):
     mean. With 12 density azimuths at every mu_s node (engine version 7) it was
     +1.7 / +4.2 / +3.8 % at 440 / 550 / 680 nm, with 24 below 2 deg +0.7 / +1.9 /
     +1.6 % (docs/reference.md, "Twilight judged again")."""
-    from skybake.evaluation import montecarlo_diagnosis as D
-    from skybake.evaluation.montecarlo import MonteCarloSolver
-    atm, model = earth_engine
-    dirs = D.view_dirs()
-    s = D.sun_dir(-8.0)
-    mc = MonteCarloSolver(atm, D.WAVELENGTHS_NM, workers=2).radiance(
-        dirs, s, 0.0, paths=8192, seed=12)
-    L = model.radiance(dirs, s, 0.0, D.WAVELENGTHS_NM)
-    e = (L - mc.radiance) / mc.radiance
-    se_mean = np.sqrt(np.sum((mc.stderr / mc.radiance) ** 2, axis=0)) / dirs.shape[0]
+    e, se_mean = _sky_error_against_monte_carlo(earth_engine, -8.0, 8192, 12, 2)
     assert np.all(se_mean < 0.01)                        # the test can see a 4 % excess
     assert np.all(np.abs(e.mean(axis=0)) < 0.025 + 2 * se_mean), e.mean(axis=0)
