@@ -4,7 +4,10 @@ Both files hold the same rows and columns (:data:`COLUMNS`), ordered as the
 plan's bakes, with paths relative to the manifest's folder (``/``
 separators). They are rewritten atomically (temporary file, then rename)
 as bakes finish, at most every ``interval_s`` seconds and at the end, so an
-interrupted run leaves a valid manifest of the bakes it finished. The JSON
+interrupted run leaves a valid manifest of the bakes it finished. The CSV is
+written before the JSON Lines file, so a run killed between the two renames
+leaves a CSV at most one flush ahead: every row of either file stands for a
+finished bake, and the JSON Lines rows are among the CSV's. The JSON
 Lines file is the one read back on a rerun: a row whose ``param_hash``
 matches the plan's bake and whose EXR (and PNG, if asked for) is still
 there with the size written down is not baked again.
@@ -144,8 +147,8 @@ class Manifest:
         w.writeheader()
         w.writerows(rows)
         os.makedirs(self.dir, exist_ok=True)
+        atomic_write_text(self.csv_path, buf.getvalue())
         atomic_write_text(self.jsonl_path, "".join(
             json.dumps({k: row.get(k) for k in COLUMNS}) + "\n" for row in rows))
-        atomic_write_text(self.csv_path, buf.getvalue())
         self._dirty = False
         self._last = time.monotonic()

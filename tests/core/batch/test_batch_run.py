@@ -150,9 +150,11 @@ def test_a_killed_run_leaves_a_valid_manifest_and_the_rerun_finishes(tmp_path):
         p.wait(30)
     rows, table = _manifest(stem)
     plan = load_batch(path)
-    assert 0 < len(rows) < len(plan) and len(table) == len(rows)
-    for r in rows:            # every row stands for a finished file
-        assert os.path.getsize(os.path.join(str(tmp_path), r["file"])) == r["file_bytes"]
+    # the CSV is renamed first: killed between the two renames, it is one flush ahead
+    assert 0 < len(rows) <= len(table) < len(plan)
+    assert {r["file"] for r in rows} <= {t["file"] for t in table}
+    for r in table:           # every row stands for a finished file
+        assert os.path.getsize(os.path.join(str(tmp_path), r["file"])) == int(r["file_bytes"])
     rep = run_batch(plan, progress=False)
     assert rep.count("skipped") == len(rows)
     assert rep.count("done") == len(plan) - len(rows) and rep.count("failed") == 0
