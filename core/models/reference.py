@@ -180,13 +180,14 @@ class Reference(SkyModel):
         """The engine's aerial march (``bruneton08.aerial``) on the engine's tables, its
         scattering density formed from this model's own sky at every sun (direct
         single scattering, converged orders >= 2, the lit ground)."""
-        from .bruneton08.aerial import aerial_blocks
+        from .bruneton08.aerial import aerial_blocks, density_sources
         tab = self.tables(wavelengths_nm, altitude_m)
 
         def sky(d: np.ndarray, s: np.ndarray, h: float) -> np.ndarray:
             return self._radiance(d, s, h, wavelengths_nm, True)
         return aerial_blocks(self.atmosphere, tab, view_dirs, distances_m, sun_dir,
-                             altitude_m, sky, sky_always=True)
+                             altitude_m, sky, sky_always=True,
+                             sources=density_sources(self.multiple_settings))
 
     def sky_irradiance(self, sun_dir: npt.ArrayLike, altitude_m: float = 0.0,
                        wavelengths_nm: npt.ArrayLike = (440.0, 550.0, 680.0)) -> np.ndarray:

@@ -61,7 +61,7 @@ from .transmittance import transmittance_to_ground
 
 if TYPE_CHECKING:
     from ...medium.atmosphere import Atmosphere, Coefficients
-    from .tables import Tables
+    from .tables import Tables, TableSettings
 
 #: The sky radiance (N, W), E_sun included, of directions (N, 3) for a sun (3,) seen
 #: from an altitude (m): the model's own (its exact single scattering), or None for
@@ -72,8 +72,13 @@ SkyFunction = Callable[[np.ndarray, np.ndarray, float], np.ndarray]
 GL_NODES = 4
 #: Target directions of the scattering density: zenith angles x azimuths from the sun.
 J_MU, J_PHI = 33, 13
-#: Source quadrature of the scattering density (as the orders >= 2 precompute's).
-J_THETA_SOURCES, J_PHI_SOURCES = 32, 12
+#: Source quadrature of the scattering density, polar angles x azimuths about the
+#: sun, at most: twice the precompute's polar nodes and three times its azimuths
+#: (``density_sources``). The precompute's own 32 x 12 left J 1-3 % low at 680 nm
+#: (earth, sun 30 to -6 deg, against a 256 x 256 sphere quadrature of the same
+#: sky): the glow above the horizon changes fast along each ring about the sun;
+#: 64 x 36 is within 0.6 %.
+J_THETA_SOURCES, J_PHI_SOURCES = 64, 36
 #: Radial nodes of the scattering density (at least the orders >= 2 grid's), on its
 #: mapping (rho = sqrt(r^2 - bottom^2) uniform): linear interpolation of J between
 #: 16 such nodes was 5-10 % off at 500-1000 m in haze, 33 nodes are within 1 %.
@@ -172,13 +177,21 @@ def _cuts(D: np.ndarray, start: np.ndarray, end: np.ndarray,
     return bp[:, :max(last, 2)], np.minimum(where[:, :M], max(last, 2) - 1)
 
 
+def density_sources(settings: TableSettings) -> tuple[int, int]:
+    """(polar, azimuth) source nodes of the aerial scattering density for tables
+    whose orders >= 2 were computed with ``settings`` (``J_THETA_SOURCES``)."""
+    return (min(2 * settings.density_theta, J_THETA_SOURCES),
+            min(3 * settings.density_phi, J_PHI_SOURCES))
+
+
 def aerial_segments(atm: Atmosphere, tab: Tables, view_dirs: np.ndarray, distances_m: np.ndarray,
                     sun_dir: np.ndarray, altitude_m: float,
-                    sky: SkyFunction | None = None, sky_always: bool = False) -> SegmentParts:
+                    sky: SkyFunction | None = None, sky_always: bool = False,
+                    sources: tuple[int, int] = (J_THETA_SOURCES, J_PHI_SOURCES)) -> SegmentParts:
     """T, S and single-scattered S from the camera to each distance along each ray.
 
     ``view_dirs`` (N, 3) unit vectors, ``distances_m`` (M,) >= 0, ``sun_dir``
-    (3,) unit vector, towards the sun; ``sky``, ``sky_always``: see
+    (3,) unit vector, towards the sun; ``sky``, ``sky_always``, ``sources``: see
     :class:`DensityStack`; see the module docstring for the method.
     """
     wl = tab.wavelengths_nm
@@ -239,7 +252,7 @@ def aerial_segments(atm: Atmosphere, tab: Tables, view_dirs: np.ndarray, distanc
     # along a ray: looked up at the cuts, linear between them, sigma_g at each node
     rc, muc = point_along(r0, mu[:, None], bp)
     musc = np.clip((r0 * mu_s0 + bp * nu[:, None]) / rc, -1.0, 1.0)
-    Jc = density_stack(atm, tab, mu_s0, sky, sky_always).at(rc, muc, musc, nu)  # (N,K,G,W)
+    Jc = density_stack(atm, tab, mu_s0, sky, sky_always, sources).at(rc, muc, musc, nu)
     dJ = Jc[:, 1:] - Jc[:, :-1]
     fr = frac.astype(np.float32)[:, None]
     J = np.zeros_like(T_node)
@@ -283,11 +296,13 @@ class DensityStack:
     L is the sky the model renders at y (all orders, the lit ground included;
     ``sky`` for a low sun, else the tables' 4-D lookups), so J holds every order
     >= 2. The quadrature is the precompute's (``multiple.DensityOperator``:
-    sun-centred, split at the horizon, each phase integrating to 1).
+    sun-centred, split at the horizon, each phase integrating to 1) on
+    ``sources`` = (polar, azimuth) nodes.
     """
 
     def __init__(self, atm: Atmosphere, tab: Tables, mu_s0: float,
-                 sky: SkyFunction | None = None, sky_always: bool = False) -> None:
+                 sky: SkyFunction | None = None, sky_always: bool = False,
+                 sources: tuple[int, int] = (J_THETA_SOURCES, J_PHI_SOURCES)) -> None:
         th0 = float(np.arccos(np.clip(mu_s0, -1.0, 1.0)))
         lo = int(np.floor(max(th0 - J_SUN_HALF_RAD, 0.0) / J_SUN_STEP_RAD))
         hi = int(np.ceil(min(th0 + J_SUN_HALF_RAD, np.pi) / J_SUN_STEP_RAD))
@@ -299,12 +314,12 @@ class DensityStack:
         memo = tab.__dict__.setdefault("_aerial_density", {})
         J = []
         for k, th in zip(nodes, self.ths, strict=True):
-            key = (k, sky is None, sky_always)
+            key = (k, sky is None, sky_always, tuple(sources))
             if key not in memo:
                 while len(memo) >= 12:
                     memo.pop(next(iter(memo)))
                 memo[key] = np.asarray(_density_nodes(atm, tab, float(np.cos(th)), sky,
-                                                      sky_always), dtype=np.float32)
+                                                      sky_always, sources), dtype=np.float32)
             J.append(memo[key])
         self.flat = np.ascontiguousarray(np.stack(J).reshape(-1, G * W))
         self.n_r = n_r = density_radii(tab).size
@@ -353,8 +368,9 @@ def density_radii(tab: Tables) -> np.ndarray:
     return r_of_unit(np.linspace(0.0, 1.0, max(J_R, g.n_r)), g.bottom, g.H)[0]
 
 
-def _density_nodes(atm: Atmosphere, tab: Tables, mu_s: float,
-                   sky: SkyFunction | None, sky_always: bool = False) -> np.ndarray:
+def _density_nodes(atm: Atmosphere, tab: Tables, mu_s: float, sky: SkyFunction | None,
+                   sky_always: bool = False,
+                   sources: tuple[int, int] = (J_THETA_SOURCES, J_PHI_SOURCES)) -> np.ndarray:
     """J_g (R, J_MU, J_PHI, G, W) for one sun zenith cosine (``DensityStack``)."""
     phases = list(tab.phase_groups)
     peak_g = max([float(getattr(p, "g", 0.0)) for p in phases] + [0.0])
@@ -364,7 +380,7 @@ def _density_nodes(atm: Atmosphere, tab: Tables, mu_s: float,
     mt = np.repeat(np.cos(theta), J_PHI)
     st = np.sqrt(np.maximum(1.0 - mt * mt, 0.0))
     nt = np.clip(mt * mu_s + st * sin_s * np.tile(np.cos(phi), J_MU), -1.0, 1.0)
-    op = DensityOperator(mt, nt, mu_s, phases, J_THETA_SOURCES, J_PHI_SOURCES, peak_g)
+    op = DensityOperator(mt, nt, mu_s, phases, int(sources[0]), int(sources[1]), peak_g)
     sm, sn = op.src_mu, op.src_nu
     sx = np.where(sin_s > 1e-9, (sn - sm * mu_s) / max(sin_s, 1e-9),
                   np.sqrt(np.maximum(1.0 - sm * sm, 0.0)))
@@ -427,13 +443,14 @@ def _sky_lookup(atm: Atmosphere, tab: Tables, heights: np.ndarray, dirs: np.ndar
 
 
 def density_stack(atm: Atmosphere, tab: Tables, mu_s0: float,
-                  sky: SkyFunction | None = None, sky_always: bool = False) -> DensityStack:
+                  sky: SkyFunction | None = None, sky_always: bool = False,
+                  sources: tuple[int, int] = (J_THETA_SOURCES, J_PHI_SOURCES)) -> DensityStack:
     """The tables' :class:`DensityStack` for this sun (the last one kept with them)."""
     memo = tab.__dict__.setdefault("_aerial_stack", {})
-    key = (round(float(mu_s0), 12), sky is None, sky_always)
+    key = (round(float(mu_s0), 12), sky is None, sky_always, tuple(sources))
     if key not in memo:
         memo.clear()
-        memo[key] = DensityStack(atm, tab, float(mu_s0), sky, sky_always)
+        memo[key] = DensityStack(atm, tab, float(mu_s0), sky, sky_always, sources)
     return memo[key]
 
 
@@ -443,14 +460,16 @@ AERIAL_CHUNK = 256
 
 def aerial_blocks(atm: Atmosphere, tab: Tables, view_dirs: np.ndarray, distances_m: np.ndarray,
                   sun_dir: np.ndarray, altitude_m: float, sky: SkyFunction | None = None,
-                  sky_always: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                  sky_always: bool = False,
+                  sources: tuple[int, int] = (J_THETA_SOURCES, J_PHI_SOURCES),
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """:func:`aerial_segments` over blocks of ``AERIAL_CHUNK`` rays on the thread
     pool (``parallel.for_each``): (transmittance, inscatter, inscatter_single),
     each (N, M, W). The density field is built first, once."""
-    density_stack(atm, tab, float(np.clip(sun_dir[2], -1.0, 1.0)), sky, sky_always)
+    density_stack(atm, tab, float(np.clip(sun_dir[2], -1.0, 1.0)), sky, sky_always, sources)
     parts = for_each(lambda a: aerial_segments(atm, tab, view_dirs[a:a + AERIAL_CHUNK],
                                                distances_m, sun_dir, altitude_m, sky,
-                                               sky_always),
+                                               sky_always, sources),
                      range(0, view_dirs.shape[0], AERIAL_CHUNK))
     T, S, S1 = (np.concatenate([getattr(p, k) for p in parts], axis=0)
                 for k in ("transmittance", "inscatter", "inscatter_single"))

@@ -18,7 +18,7 @@ import numpy.typing as npt
 from ...cache import store as cache_mod
 from ..base import Capabilities, Option, Precompute, SkyModel, UnsupportedCase, cache_options
 from . import atlas as atlas_mod
-from .aerial import aerial_blocks
+from .aerial import aerial_blocks, density_sources
 from .camera import ExactSingle
 from .precompute import precompute
 from .render import render, render_sliced
@@ -357,7 +357,8 @@ class Bruneton08(SkyModel):
         def sky(d: np.ndarray, s: np.ndarray, h: float) -> np.ndarray:
             return self._radiance(d, s, h, wavelengths_nm, True)
         return aerial_blocks(self.atmosphere, tab, view_dirs, distances_m, sun_dir,
-                             altitude_m, sky)
+                             altitude_m, sky,
+                             sources=density_sources(self.multiple_settings or self.settings))
 
     def sky_irradiance(self, sun_dir: npt.ArrayLike, altitude_m: float = 0.0,
                        wavelengths_nm: npt.ArrayLike = (440.0, 550.0, 680.0)) -> np.ndarray:

@@ -67,43 +67,49 @@ def _local_frame(r0, v, s, t):
     return r, B @ v, B @ s
 
 
-def _sphere(n_pol=64, n_az=64):
-    x, w = np.polynomial.legendre.leggauss(n_pol)
-    th = 0.5 * np.pi * (x + 1.0)
-    wt = 0.5 * np.pi * w * np.sin(th)
-    ph = (np.arange(n_az) + 0.5) * 2 * np.pi / n_az
-    return th, wt, ph, 2 * np.pi / n_az
+def _composite(a, b, n, pieces=8):
+    """Composite Gauss-Legendre nodes and weights on [a, b]: ``pieces`` equal pieces."""
+    x, w = np.polynomial.legendre.leggauss(max(n // pieces, 2))
+    h = (b - a) / pieces
+    return ((a + np.arange(pieces)[:, None] * h + 0.5 * h * (x + 1.0)).ravel(),
+            np.tile(0.5 * h * w, pieces))
 
 
 def _density(model, atm, r, v_loc, s_loc, n_sphere=64):
     """J (W,) of orders >= 2 at radius r for view v_loc: a sphere quadrature of the
-    model's sky there, polar angle measured from v_loc (resolving the phase lobe)."""
-    th, wt, ph, wph = _sphere(n_sphere, n_sphere)
-    a = np.cross(v_loc, [0.0, 0.0, 1.0]) if abs(v_loc[2]) < 0.99 else np.array([1.0, 0, 0])
-    a /= np.linalg.norm(a)
-    b = np.cross(v_loc, a)
-    d = (np.cos(th)[:, None, None] * v_loc + (np.sin(th)[:, None] * np.cos(ph))[..., None] * a
-         + (np.sin(th)[:, None] * np.sin(ph))[..., None] * b).reshape(-1, 3)
+    model's sky there about the local zenith, split at the horizon (where the sky
+    meets the ground, and the twilight glow lies) into composite Gauss-Legendre
+    pieces of polar angle, n_sphere nodes on each side, 2 n_sphere azimuths."""
+    th_h = np.pi - np.arcsin(min(atm.bottom_radius_m / r, 1.0))
+    th, wt = (np.concatenate(q) for q in zip(_composite(0.0, th_h, n_sphere),
+                                              _composite(th_h, np.pi, n_sphere), strict=True))
+    n_az = 2 * n_sphere
+    ph = (np.arange(n_az) + 0.5) * 2 * np.pi / n_az
+    st = np.sin(th)[:, None]
+    d = np.stack([st * np.cos(ph), st * np.sin(ph),
+                  np.broadcast_to(np.cos(th)[:, None], (th.size, n_az))], axis=-1).reshape(-1, 3)
+    w = (wt * np.sin(th))[:, None] * (2 * np.pi / n_az) * np.ones(n_az)
     h = r - atm.bottom_radius_m
     L = model.radiance(d, s_loc, h, WL)                           # all orders + lit ground
-    w = (wt[:, None] * wph * np.ones(ph.size)).reshape(-1)
+    cos_v = np.clip(d @ v_loc, -1.0, 1.0)
     co = atm.coefficients(WL)
     rho = atm.densities(h)
     J = np.zeros(len(WL))
     for c, con in enumerate(atm.constituents):
         if con.phase is None:
             continue
-        p = con.phase(np.cos(th))[:, None] * np.ones(ph.size)
-        J += rho[c] * co.scattering[c] * ((p.reshape(-1) * w) @ L)
+        J += rho[c] * co.scattering[c] * ((con.phase(cos_v) * w.reshape(-1)) @ L)
     return J
 
 
 def _oracle(model, v, s, D, alt=0.0, n=3000, n_j=20, n_sphere=64):
-    """T, S, single S (M, W) at the distances ``D`` (M,) along v: one dense march."""
-    D = np.atleast_1d(np.asarray(D, dtype=float))
+    """T, S, single S (M, W) at the distances ``D`` (M,) along v: one dense march,
+    which stops where the ray leaves the atmosphere (nothing scatters above its top)."""
     atm = model.atmosphere
     tab = model.tables(WL, alt)
     r0 = atm.bottom_radius_m + alt
+    d_top = -r0 * v[2] + np.sqrt((r0 * v[2]) ** 2 + atm.top_radius_m ** 2 - r0 ** 2)
+    D = np.minimum(np.atleast_1d(np.asarray(D, dtype=float)), d_top)
     t = np.unique(np.concatenate([[0.0], np.geomspace(0.01, D.max(), n), D]))
     p = np.array([0.0, 0.0, r0])[None, :] + t[:, None] * v[None, :]
     r = np.linalg.norm(p, axis=1)
@@ -133,6 +139,38 @@ def _oracle(model, v, s, D, alt=0.0, n=3000, n_j=20, n_sphere=64):
     S = S1 + cumulative(T * J)
     at = np.searchsorted(t, D)
     return T[at], S[at], S1[at]
+
+
+@pytest.mark.parametrize("sun_el", [30.0, -6.0])
+def test_scattering_density_against_a_sphere_quadrature(sun_el):
+    """The march's orders >= 2 source J (at its own nodes: the ground, a whole-degree
+    sun, node directions) against this file's sphere quadrature of the same sky
+    (converged: 64 and 128 polar nodes per side agree within 0.08 %), 1 %, for
+    the default tables; the precompute's own 32 x 12 source nodes were 2.3-3.1 %
+    low at 680 nm with the sun 6 deg down."""
+    from skybake.core.models.bruneton08 import aerial as ap
+    m = models.get("bruneton08", presets.load("earth"))
+    m.prepare(WL, 0.0)
+    atm, tab = m.atmosphere, m.tables(WL, 0.0)
+    mu_s = np.sin(np.radians(sun_el))
+    sun = np.array([np.sqrt(1.0 - mu_s ** 2), 0.0, mu_s])
+
+    def sky(d, s, h):
+        return m.radiance(d, s, h, WL)
+    st = ap.density_stack(atm, tab, float(mu_s), sky, False,
+                          ap.density_sources(m.multiple_settings))
+    r0 = np.array([[atm.bottom_radius_m]])
+    theta, phi = np.linspace(np.pi, 0.0, ap.J_MU), np.linspace(0.0, np.pi, ap.J_PHI)
+    groups = ap.phase_groups(atm)
+    co, rho = atm.coefficients(WL), atm.densities(0.0)
+    for im, ip in [(23, 10), (17, 10), (17, 0), (14, 6)]:          # 39, 6, 6, -11 deg up
+        v = np.array([np.sin(theta[im]) * np.cos(phi[ip]), np.sin(theta[im]) * np.sin(phi[ip]),
+                      np.cos(theta[im])])
+        Jg = st.at(r0, np.array([[v[2]]]), np.array([[mu_s]]), np.array([v @ sun]))[0, 0]
+        J = sum((rho[idx][:, None] * co.scattering[idx]).sum(0) * Jg[k]
+                for k, (_, idx) in enumerate(groups))
+        np.testing.assert_allclose(J, _density(m, atm, atm.bottom_radius_m, v, sun),
+                                   rtol=1e-2, err_msg=f"view ({im}, {ip})")
 
 
 @pytest.mark.parametrize("el, sun_el, D", [(5.0, 30.0, 1000.0), (1.0, 10.0, 30000.0),
@@ -199,16 +237,18 @@ _OFF = "measured outside the target (README, Aerial perspective): "
 @pytest.mark.parametrize("preset, suns", [
     ("earth", DAY),
     pytest.param("earth", TWILIGHT, marks=pytest.mark.xfail(
-        reason=_OFF + "up to 3.5 % near the horizon, 28 % on high rays past 100 km at -6 deg")),
+        reason=_OFF + "up to 2.3 % on rays within 1 deg of the horizon past 100 km with the "
+               "sun 6 deg down, where the tie to the tables' orders >= 2 decides")),
     pytest.param("earth-hazy", DAY, marks=pytest.mark.xfail(
-        reason=_OFF + "1.2-6.6 %, set by the tie to the small tables' orders >= 2 total "
-               "(the march through J alone is within 1.1 %)")),
-    pytest.param("mars", DAY, marks=pytest.mark.xfail(reason=_OFF + "up to 3.6 %"))])
+        reason=_OFF + "up to 6.3 % at 440 nm on rays that graze the ground (-1 deg from "
+               "1 km), where the sky's own tables are 5.3 % below the Monte Carlo arbiter "
+               "(the march 1.6 %); elsewhere within 2 %")),
+    pytest.param("mars", DAY, marks=pytest.mark.xfail(reason=_OFF + "up to 1.02 %"))])
 def test_sweep_against_the_independent_march(preset, suns):
     """Distances 100 m - 300 km, view elevations -10..90 deg (a 1 km camera: on a
-    ray below the horizon the distances stop short of the ground): T within
-    0.1 %, S within 1 % (the cases outside are listed)."""
-    m = models.get("bruneton08", presets.load(preset), **SMALL)
+    ray below the horizon the distances stop short of the ground), the default
+    tables: T within 0.1 %, S within 1 % (the cases outside are listed)."""
+    m = models.get("bruneton08", presets.load(preset))
     alt = 1000.0
     r0 = m.atmosphere.bottom_radius_m + alt
     bad = []
@@ -220,7 +260,7 @@ def test_sweep_against_the_independent_march(preset, suns):
             d_g = -r0 * v[2] - np.sqrt(disc)
             D = np.unique(np.minimum(D, 0.999 * d_g))
         T, S, _ = m.aerial(v[None], D, s, alt, WL)
-        T_o, S_o, _ = _oracle(m, v, s, D, alt=alt, n_sphere=128)    # 64: 4 % off at -6 deg
+        T_o, S_o, _ = _oracle(m, v, s, D, alt=alt)
         eT = np.abs(T[0] / T_o - 1).max(axis=1)
         eS = np.abs(S[0] / np.maximum(S_o, 1e-30) - 1).max(axis=1)
         bad += [(el, sun_el, round(d), round(100 * a, 3), round(100 * b, 2))
