@@ -6,6 +6,8 @@ Run on demand::
     python benchmarks/aerial_accuracy.py --preset earth --suns=-3,-6
     python benchmarks/aerial_accuracy.py --preset earth-hazy --suns 30 --arbiter \\
         --views=-0.9,-0.5,0.5,5,40 --paths 262144
+    python benchmarks/aerial_accuracy.py --preset earth-hazy --suns 30,5 --tie \\
+        [--ray-samples 48]
 
 The sweep is the slow test's (``tests/core/aerial/test_aerial_physics.py``:
 a 1 km camera, views -10..90 deg at azimuth 30 deg, the sun at azimuth 180 deg,
@@ -17,6 +19,10 @@ or 0.1 % (T). ``--arbiter`` instead sets three radiances of whole rays from the
 camera beside the Monte Carlo solver (``evaluation.montecarlo``): the sky the
 model renders, the march through J alone (the tie to the tables' orders >= 2
 switched off), and the aerial in-scatter at the top of the atmosphere.
+``--tie`` prints, for rays from cameras at 0, 1 and 3 km just above their
+horizon, the tables' orders >= 2 over the march's (the tie factor; 1 where the
+tables' precompute resolves the ray), on tables computed here (the atlas off;
+``--ray-samples`` sets the orders >= 2 precompute's nodes per ray).
 """
 from __future__ import annotations
 
@@ -96,6 +102,34 @@ def against_arbiter(m, atm, sun_el: float, views: list[float], paths: int, seed:
               f"MC s.e. {_pct(mc.stderr[i] / L)}", flush=True)
 
 
+def tie(m, suns: list[float]) -> None:
+    """The tie factor (tables / march, orders >= 2 of the whole ray) near the horizon."""
+    rec: dict = {}
+    ratio = ap.table_ratio
+
+    def spy(*args):
+        rec["f"] = ratio(*args)
+        return rec["f"]
+    ap.table_ratio = spy
+    try:
+        for alt in (0.0, 1000.0, 3000.0):
+            r0 = m.atmosphere.bottom_radius_m + alt
+            hor = -np.degrees(np.arccos(m.atmosphere.bottom_radius_m / r0))
+            above = np.array([0.02, 0.1, 0.2, 0.4, 0.8, 1.0, 1.2, 2.0, 5.0])
+            v = np.array([oracle._dir(hor + e, VIEW_AZ) for e in above])
+            for sun_el in suns:
+                m.aerial(v, [1.0e7], oracle._dir(sun_el, SUN_AZ), alt, oracle.WL)
+                f = rec["f"]                                # one block of rays: (N, W)
+                worst = np.abs(f - 1).max(axis=1).argmax()
+                per_view = " ".join(f"{e:.2f}:{100 * (x - 1):+.1f}"
+                                    for e, x in zip(above, f[:, 0], strict=True))
+                print(f"camera {alt:5.0f} m, sun {sun_el:5.1f}: largest |tables/march - 1| "
+                      f"{_pct(np.abs(f - 1).max(axis=0))} at {above[worst]:.2f} deg above "
+                      f"the horizon; at 440 nm by degrees above it {per_view}", flush=True)
+    finally:
+        ap.table_ratio = ratio
+
+
 def _floats(text: str) -> list[float]:
     return [float(x) for x in text.split(",") if x.strip()]
 
@@ -110,15 +144,31 @@ def main(argv: list[str] | None = None) -> int:
                      help="whole rays against the Monte Carlo solver (first sun only)")
     ap_.add_argument("--paths", type=int, default=65536)
     ap_.add_argument("--seed", type=int, default=3)
+    ap_.add_argument("--tie", action="store_true",
+                     help="tables / march near the horizon, tables computed here")
+    ap_.add_argument("--ray-samples", type=int, default=None,
+                     help="with --tie: the orders >= 2 precompute's nodes per ray")
     a = ap_.parse_args(argv)
     atm = presets.load(a.preset)
     t0 = time.perf_counter()
-    m = models.get("bruneton08", atm)
+    if a.tie:
+        kw: dict = {"use_cache": False, "atlas": False}
+        if a.ray_samples:
+            from dataclasses import replace
+
+            from skybake.core.models.bruneton08.model import default_multiple_settings
+            kw["multiple_settings"] = replace(default_multiple_settings(atm),
+                                              ray_samples=a.ray_samples)
+        m = models.get("bruneton08", atm, **kw)
+    else:
+        m = models.get("bruneton08", atm)
     m.prepare(oracle.WL, 0.0)
     print(f"{a.preset}: tables {time.perf_counter() - t0:.1f} s; camera {ALT_M:.0f} m, "
           f"view azimuth {VIEW_AZ:.0f}, sun azimuth {SUN_AZ:.0f} deg; "
           f"J sources {ap.density_sources(m.multiple_settings or m.settings)}")
-    if a.arbiter:
+    if a.tie:
+        tie(m, _floats(a.suns))
+    elif a.arbiter:
         against_arbiter(m, atm, _floats(a.suns)[0], _floats(a.views), a.paths, a.seed)
     else:
         worst = sweep(m, _floats(a.suns), _floats(a.views))
