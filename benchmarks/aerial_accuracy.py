@@ -8,6 +8,7 @@ Run on demand::
         --views=-0.9,-0.5,0.5,5,40 --paths 262144
     python benchmarks/aerial_accuracy.py --preset earth-hazy --suns 30,5 --tie \\
         [--ray-samples 48]
+    python benchmarks/aerial_accuracy.py --preset earth --suns=30,5,-6 --density
 
 The sweep is the slow test's (``tests/core/aerial/test_aerial_physics.py``:
 a 1 km camera, views -10..90 deg at azimuth 30 deg, the sun at azimuth 180 deg,
@@ -23,6 +24,9 @@ switched off), and the aerial in-scatter at the top of the atmosphere.
 horizon, the tables' orders >= 2 over the march's (the tie factor; 1 where the
 tables' precompute resolves the ray), on tables computed here (the atlas off;
 ``--ray-samples`` sets the orders >= 2 precompute's nodes per ray).
+``--density`` sets the march's scattering density J (at its own nodes: the
+ground, a whole-degree sun, four node directions) beside the oracle's sphere
+quadrature of the same sky, for the precompute's source nodes and the march's.
 """
 from __future__ import annotations
 
@@ -130,6 +134,35 @@ def tie(m, suns: list[float]) -> None:
         ap.table_ratio = ratio
 
 
+def density(m, suns: list[float]) -> None:
+    """Worst signed error of J at four node directions, per source quadrature."""
+    atm, tab = m.atmosphere, m.tables(oracle.WL, 0.0)
+    groups = ap.phase_groups(atm)
+    co, rho = atm.coefficients(oracle.WL), atm.densities(0.0)
+    theta, phi = np.linspace(np.pi, 0.0, ap.J_MU), np.linspace(0.0, np.pi, ap.J_PHI)
+    st_m = m.multiple_settings or m.settings
+    r0 = np.array([[atm.bottom_radius_m]])
+    for sun_el in suns:
+        mu_s = float(np.sin(np.radians(sun_el)))
+        sun = np.array([np.sqrt(1.0 - mu_s ** 2), 0.0, mu_s])
+        views = [(23, 10), (17, 10), (17, 0), (14, 6)]
+        dirs = [np.array([np.sin(theta[i]) * np.cos(phi[j]), np.sin(theta[i]) * np.sin(phi[j]),
+                          np.cos(theta[i])]) for i, j in views]
+        ref = [oracle._density(m, atm, atm.bottom_radius_m, v, sun) for v in dirs]
+        for src in ((st_m.density_theta, st_m.density_phi), ap.density_sources(st_m)):
+            stack = ap.DensityStack(atm, tab, mu_s, lambda d, s, h: m.radiance(d, s, h, oracle.WL),
+                                    False, src)
+            worst = np.zeros(len(oracle.WL))
+            for v, J_o in zip(dirs, ref, strict=True):
+                Jg = stack.at(r0, np.array([[v[2]]]), np.array([[mu_s]]), np.array([v @ sun]))
+                J = sum((rho[idx][:, None] * co.scattering[idx]).sum(0) * Jg[0, 0, k]
+                        for k, (_, idx) in enumerate(groups))
+                e = J / J_o - 1
+                worst = np.where(np.abs(e) > np.abs(worst), e, worst)
+            print(f"sun {sun_el:5.1f} deg, sources {src[0]} x {src[1]}: worst J error "
+                  f"{_pct(worst)}", flush=True)
+
+
 def _floats(text: str) -> list[float]:
     return [float(x) for x in text.split(",") if x.strip()]
 
@@ -146,6 +179,8 @@ def main(argv: list[str] | None = None) -> int:
     ap_.add_argument("--seed", type=int, default=3)
     ap_.add_argument("--tie", action="store_true",
                      help="tables / march near the horizon, tables computed here")
+    ap_.add_argument("--density", action="store_true",
+                     help="the march's scattering density against the oracle's quadrature")
     ap_.add_argument("--ray-samples", type=int, default=None,
                      help="with --tie: the orders >= 2 precompute's nodes per ray")
     a = ap_.parse_args(argv)
@@ -166,7 +201,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{a.preset}: tables {time.perf_counter() - t0:.1f} s; camera {ALT_M:.0f} m, "
           f"view azimuth {VIEW_AZ:.0f}, sun azimuth {SUN_AZ:.0f} deg; "
           f"J sources {ap.density_sources(m.multiple_settings or m.settings)}")
-    if a.tie:
+    if a.density:
+        density(m, _floats(a.suns))
+    elif a.tie:
         tie(m, _floats(a.suns))
     elif a.arbiter:
         against_arbiter(m, atm, _floats(a.suns)[0], _floats(a.views), a.paths, a.seed)

@@ -74,10 +74,11 @@ GL_NODES = 4
 J_MU, J_PHI = 33, 13
 #: Source quadrature of the scattering density, polar angles x azimuths about the
 #: sun, at most: twice the precompute's polar nodes and three times its azimuths
-#: (``density_sources``). The precompute's own 32 x 12 left J 1-3 % low at 680 nm
-#: (earth, sun 30 to -6 deg, against a 256 x 256 sphere quadrature of the same
-#: sky): the glow above the horizon changes fast along each ring about the sun;
-#: 64 x 36 is within 0.6 %.
+#: (``density_sources``). The precompute's own 32 x 12 put J up to 2.8 % off at
+#: 680 nm (earth, sun 30, 5 and -6 deg, against a sphere quadrature of the same
+#: sky split at the horizon; ``benchmarks/aerial_accuracy.py --density``): the
+#: sky changes fast along each ring about the sun where it crosses the horizon's
+#: glow; 64 x 36 is within 0.2 % (earth and earth-hazy).
 J_THETA_SOURCES, J_PHI_SOURCES = 64, 36
 #: Radial nodes of the scattering density (at least the orders >= 2 grid's), on its
 #: mapping (rho = sqrt(r^2 - bottom^2) uniform): linear interpolation of J between

@@ -146,8 +146,8 @@ def test_scattering_density_against_a_sphere_quadrature(sun_el):
     """The march's orders >= 2 source J (at its own nodes: the ground, a whole-degree
     sun, node directions) against this file's sphere quadrature of the same sky
     (converged: 64 and 128 polar nodes per side agree within 0.08 %), 1 %, for
-    the default tables; the precompute's own 32 x 12 source nodes were 2.3-3.1 %
-    low at 680 nm with the sun 6 deg down."""
+    the default tables; the precompute's own 32 x 12 source nodes were up to
+    2.8 % off at 680 nm."""
     from skybake.core.models.bruneton08 import aerial as ap
     m = models.get("bruneton08", presets.load("earth"))
     m.prepare(WL, 0.0)
