@@ -25,7 +25,7 @@ horizon, the tables' orders >= 2 over the march's (the tie factor; 1 where the
 tables' precompute resolves the ray), on tables computed here (the atlas off;
 ``--ray-samples`` sets the orders >= 2 precompute's nodes per ray).
 ``--density`` sets the march's scattering density J (at its own nodes: the
-ground, a whole-degree sun, four node directions) beside the oracle's sphere
+ground, a whole-degree sun, the test's four node directions) beside the oracle's sphere
 quadrature of the same sky, for the precompute's source nodes and the march's.
 """
 from __future__ import annotations
@@ -57,21 +57,14 @@ def _pct(x: np.ndarray) -> str:
 
 def sweep(m, suns: list[float], views: list[float]) -> float:
     """Print each case; return the worst |S error|."""
-    r0 = m.atmosphere.bottom_radius_m + ALT_M
     worst = 0.0
     for el in views:
         for sun_el in suns:
-            v, s = oracle._dir(el, VIEW_AZ), oracle._dir(sun_el, SUN_AZ)
-            D = np.array(oracle.SWEEP_D)
-            disc = (r0 * v[2]) ** 2 - ALT_M * (2 * r0 - ALT_M)
-            if v[2] < 0 and disc >= 0:
-                D = np.unique(np.minimum(D, 0.999 * (-r0 * v[2] - np.sqrt(disc))))
-            T, S, S1 = m.aerial(v[None], D, s, ALT_M, oracle.WL)
-            T_o, S_o, S1_o = oracle._oracle(m, v, s, D, alt=ALT_M)
+            D, (T, S, S1), (T_o, S_o, S1_o) = oracle._sweep_case(m, el, sun_el, ALT_M)
             for i, d in enumerate(D):
-                eS = S[0, i] / np.maximum(S_o[i], 1e-30) - 1
-                e1 = np.where(S1_o[i] > 0, S1[0, i] / np.maximum(S1_o[i], 1e-300) - 1, 0.0)
-                eT = np.abs(T[0, i] / T_o[i] - 1).max()
+                eS = S[i] / np.maximum(S_o[i], 1e-30) - 1
+                e1 = np.where(S1_o[i] > 0, S1[i] / np.maximum(S1_o[i], 1e-300) - 1, 0.0)
+                eT = np.abs(T[i] / T_o[i] - 1).max()
                 worst = max(worst, float(np.abs(eS).max()))
                 flag = "*" if np.abs(eS).max() > 0.01 or eT > 1e-3 else " "
                 print(f"{flag} view {el:6.1f} sun {sun_el:5.1f} D {d:9.0f} m  S {_pct(eS)}  "
@@ -88,12 +81,9 @@ def against_arbiter(m, atm, sun_el: float, views: list[float], paths: int, seed:
     ratio = ap.table_ratio
     try:
         ap.table_ratio = lambda tab, r0, mu, mus, nu, g, st, marched: np.ones_like(marched)
-        tab = m.tables(oracle.WL, ALT_M)
-        tab.__dict__.pop("_aerial_stack", None)
         _, march, _ = m.aerial(v, [1.0e7], s, ALT_M, oracle.WL)
     finally:
         ap.table_ratio = ratio
-        m.tables(oracle.WL, ALT_M).__dict__.pop("_aerial_stack", None)
     t0 = time.perf_counter()
     mc = MonteCarloSolver(atm, oracle.WL, workers=2).radiance(v, s, ALT_M, paths=paths,
                                                               seed=seed, ground=False)
@@ -135,30 +125,12 @@ def tie(m, suns: list[float]) -> None:
 
 
 def density(m, suns: list[float]) -> None:
-    """Worst signed error of J at four node directions, per source quadrature."""
-    atm, tab = m.atmosphere, m.tables(oracle.WL, 0.0)
-    groups = ap.phase_groups(atm)
-    co, rho = atm.coefficients(oracle.WL), atm.densities(0.0)
-    theta, phi = np.linspace(np.pi, 0.0, ap.J_MU), np.linspace(0.0, np.pi, ap.J_PHI)
+    """Worst signed error of J at the test's node directions, per source quadrature."""
     st_m = m.multiple_settings or m.settings
-    r0 = np.array([[atm.bottom_radius_m]])
     for sun_el in suns:
-        mu_s = float(np.sin(np.radians(sun_el)))
-        sun = np.array([np.sqrt(1.0 - mu_s ** 2), 0.0, mu_s])
-        views = [(23, 10), (17, 10), (17, 0), (14, 6)]
-        dirs = [np.array([np.sin(theta[i]) * np.cos(phi[j]), np.sin(theta[i]) * np.sin(phi[j]),
-                          np.cos(theta[i])]) for i, j in views]
-        ref = [oracle._density(m, atm, atm.bottom_radius_m, v, sun) for v in dirs]
         for src in ((st_m.density_theta, st_m.density_phi), ap.density_sources(st_m)):
-            stack = ap.DensityStack(atm, tab, mu_s, lambda d, s, h: m.radiance(d, s, h, oracle.WL),
-                                    False, src)
-            worst = np.zeros(len(oracle.WL))
-            for v, J_o in zip(dirs, ref, strict=True):
-                Jg = stack.at(r0, np.array([[v[2]]]), np.array([[mu_s]]), np.array([v @ sun]))
-                J = sum((rho[idx][:, None] * co.scattering[idx]).sum(0) * Jg[0, 0, k]
-                        for k, (_, idx) in enumerate(groups))
-                e = J / J_o - 1
-                worst = np.where(np.abs(e) > np.abs(worst), e, worst)
+            e = oracle._density_errors(m, sun_el, src)
+            worst = e[np.abs(e).argmax(axis=0), np.arange(e.shape[1])]
             print(f"sun {sun_el:5.1f} deg, sources {src[0]} x {src[1]}: worst J error "
                   f"{_pct(worst)}", flush=True)
 

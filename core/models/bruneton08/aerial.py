@@ -80,6 +80,7 @@ J_MU, J_PHI = 33, 13
 #: sky changes fast along each ring about the sun where it crosses the horizon's
 #: glow; 64 x 36 is within 0.2 % (earth and earth-hazy).
 J_THETA_SOURCES, J_PHI_SOURCES = 64, 36
+J_SOURCES = (J_THETA_SOURCES, J_PHI_SOURCES)
 #: Radial nodes of the scattering density (at least the orders >= 2 grid's), on its
 #: mapping (rho = sqrt(r^2 - bottom^2) uniform): linear interpolation of J between
 #: 16 such nodes was 5-10 % off at 500-1000 m in haze, 33 nodes are within 1 %.
@@ -188,7 +189,7 @@ def density_sources(settings: TableSettings) -> tuple[int, int]:
 def aerial_segments(atm: Atmosphere, tab: Tables, view_dirs: np.ndarray, distances_m: np.ndarray,
                     sun_dir: np.ndarray, altitude_m: float,
                     sky: SkyFunction | None = None, sky_always: bool = False,
-                    sources: tuple[int, int] = (J_THETA_SOURCES, J_PHI_SOURCES)) -> SegmentParts:
+                    sources: tuple[int, int] = J_SOURCES) -> SegmentParts:
     """T, S and single-scattered S from the camera to each distance along each ray.
 
     ``view_dirs`` (N, 3) unit vectors, ``distances_m`` (M,) >= 0, ``sun_dir``
@@ -303,7 +304,7 @@ class DensityStack:
 
     def __init__(self, atm: Atmosphere, tab: Tables, mu_s0: float,
                  sky: SkyFunction | None = None, sky_always: bool = False,
-                 sources: tuple[int, int] = (J_THETA_SOURCES, J_PHI_SOURCES)) -> None:
+                 sources: tuple[int, int] = J_SOURCES) -> None:
         th0 = float(np.arccos(np.clip(mu_s0, -1.0, 1.0)))
         lo = int(np.floor(max(th0 - J_SUN_HALF_RAD, 0.0) / J_SUN_STEP_RAD))
         hi = int(np.ceil(min(th0 + J_SUN_HALF_RAD, np.pi) / J_SUN_STEP_RAD))
@@ -371,7 +372,7 @@ def density_radii(tab: Tables) -> np.ndarray:
 
 def _density_nodes(atm: Atmosphere, tab: Tables, mu_s: float, sky: SkyFunction | None,
                    sky_always: bool = False,
-                   sources: tuple[int, int] = (J_THETA_SOURCES, J_PHI_SOURCES)) -> np.ndarray:
+                   sources: tuple[int, int] = J_SOURCES) -> np.ndarray:
     """J_g (R, J_MU, J_PHI, G, W) for one sun zenith cosine (``DensityStack``)."""
     phases = list(tab.phase_groups)
     peak_g = max([float(getattr(p, "g", 0.0)) for p in phases] + [0.0])
@@ -445,7 +446,7 @@ def _sky_lookup(atm: Atmosphere, tab: Tables, heights: np.ndarray, dirs: np.ndar
 
 def density_stack(atm: Atmosphere, tab: Tables, mu_s0: float,
                   sky: SkyFunction | None = None, sky_always: bool = False,
-                  sources: tuple[int, int] = (J_THETA_SOURCES, J_PHI_SOURCES)) -> DensityStack:
+                  sources: tuple[int, int] = J_SOURCES) -> DensityStack:
     """The tables' :class:`DensityStack` for this sun (the last one kept with them)."""
     memo = tab.__dict__.setdefault("_aerial_stack", {})
     key = (round(float(mu_s0), 12), sky is None, sky_always, tuple(sources))
@@ -462,7 +463,7 @@ AERIAL_CHUNK = 256
 def aerial_blocks(atm: Atmosphere, tab: Tables, view_dirs: np.ndarray, distances_m: np.ndarray,
                   sun_dir: np.ndarray, altitude_m: float, sky: SkyFunction | None = None,
                   sky_always: bool = False,
-                  sources: tuple[int, int] = (J_THETA_SOURCES, J_PHI_SOURCES),
+                  sources: tuple[int, int] = J_SOURCES,
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """:func:`aerial_segments` over blocks of ``AERIAL_CHUNK`` rays on the thread
     pool (``parallel.for_each``): (transmittance, inscatter, inscatter_single),

@@ -141,6 +141,38 @@ def _oracle(model, v, s, D, alt=0.0, n=3000, n_j=20, n_sphere=64):
     return T[at], S[at], S1[at]
 
 
+#: Nodes (zenith index, azimuth index) of the march's scattering density that are
+#: checked: 39, 6, 6 and -11 deg up.
+DENSITY_NODES = [(23, 10), (17, 10), (17, 0), (14, 6)]
+
+
+def _density_errors(model, sun_el, sources):
+    """Relative error (4, W) of the march's J on ``sources`` source nodes at
+    ``DENSITY_NODES`` on the ground (a whole-degree sun: its own nodes, no
+    interpolation) against :func:`_density`."""
+    from skybake.core.models.bruneton08 import aerial as ap
+    atm, tab = model.atmosphere, model.tables(WL, 0.0)
+    mu_s = float(np.sin(np.radians(sun_el)))
+    sun = np.array([np.sqrt(1.0 - mu_s ** 2), 0.0, mu_s])
+
+    def sky(d, s, h):
+        return model.radiance(d, s, h, WL)
+    st = ap.DensityStack(atm, tab, mu_s, sky, False, sources)
+    r0 = np.array([[atm.bottom_radius_m]])
+    theta, phi = np.linspace(np.pi, 0.0, ap.J_MU), np.linspace(0.0, np.pi, ap.J_PHI)
+    groups = ap.phase_groups(atm)
+    co, rho = atm.coefficients(WL), atm.densities(0.0)
+    out = []
+    for im, ip in DENSITY_NODES:
+        v = np.array([np.sin(theta[im]) * np.cos(phi[ip]), np.sin(theta[im]) * np.sin(phi[ip]),
+                      np.cos(theta[im])])
+        Jg = st.at(r0, np.array([[v[2]]]), np.array([[mu_s]]), np.array([v @ sun]))[0, 0]
+        J = sum((rho[idx][:, None] * co.scattering[idx]).sum(0) * Jg[k]
+                for k, (_, idx) in enumerate(groups))
+        out.append(J / _density(model, atm, atm.bottom_radius_m, v, sun) - 1.0)
+    return np.array(out)
+
+
 @pytest.mark.parametrize("sun_el", [30.0, -6.0])
 def test_scattering_density_against_a_sphere_quadrature(sun_el):
     """The march's orders >= 2 source J (at its own nodes: the ground, a whole-degree
@@ -151,26 +183,8 @@ def test_scattering_density_against_a_sphere_quadrature(sun_el):
     from skybake.core.models.bruneton08 import aerial as ap
     m = models.get("bruneton08", presets.load("earth"))
     m.prepare(WL, 0.0)
-    atm, tab = m.atmosphere, m.tables(WL, 0.0)
-    mu_s = np.sin(np.radians(sun_el))
-    sun = np.array([np.sqrt(1.0 - mu_s ** 2), 0.0, mu_s])
-
-    def sky(d, s, h):
-        return m.radiance(d, s, h, WL)
-    st = ap.density_stack(atm, tab, float(mu_s), sky, False,
-                          ap.density_sources(m.multiple_settings))
-    r0 = np.array([[atm.bottom_radius_m]])
-    theta, phi = np.linspace(np.pi, 0.0, ap.J_MU), np.linspace(0.0, np.pi, ap.J_PHI)
-    groups = ap.phase_groups(atm)
-    co, rho = atm.coefficients(WL), atm.densities(0.0)
-    for im, ip in [(23, 10), (17, 10), (17, 0), (14, 6)]:          # 39, 6, 6, -11 deg up
-        v = np.array([np.sin(theta[im]) * np.cos(phi[ip]), np.sin(theta[im]) * np.sin(phi[ip]),
-                      np.cos(theta[im])])
-        Jg = st.at(r0, np.array([[v[2]]]), np.array([[mu_s]]), np.array([v @ sun]))[0, 0]
-        J = sum((rho[idx][:, None] * co.scattering[idx]).sum(0) * Jg[k]
-                for k, (_, idx) in enumerate(groups))
-        np.testing.assert_allclose(J, _density(m, atm, atm.bottom_radius_m, v, sun),
-                                   rtol=1e-2, err_msg=f"view ({im}, {ip})")
+    e = _density_errors(m, sun_el, ap.density_sources(m.multiple_settings))
+    assert np.all(np.abs(e) <= 1e-2), np.round(100 * e, 2)
 
 
 @pytest.mark.parametrize("el, sun_el, D", [(5.0, 30.0, 1000.0), (1.0, 10.0, 30000.0),
@@ -233,6 +247,20 @@ SWEEP_D = (100.0, 3000.0, 100000.0, 300000.0)
 _OFF = "measured outside the target (README, Aerial perspective): "
 
 
+def _sweep_case(model, el, sun_el, alt=1000.0):
+    """One case of the sweep: the distances (``SWEEP_D``, stopped short of the ground
+    on a ray that meets it), then (T, S, single S) (M, W) of the model and of
+    :func:`_oracle`, view at azimuth 30 deg, sun at 180 deg."""
+    r0 = model.atmosphere.bottom_radius_m + alt
+    v, s = _dir(el, 30.0), _dir(sun_el, 180.0)
+    D = np.array(SWEEP_D)
+    disc = (r0 * v[2]) ** 2 - alt * (2 * r0 - alt)
+    if v[2] < 0 and disc >= 0:                      # the ray meets the ground
+        D = np.unique(np.minimum(D, 0.999 * (-r0 * v[2] - np.sqrt(disc))))
+    T, S, S1 = model.aerial(v[None], D, s, alt, WL)
+    return D, (T[0], S[0], S1[0]), _oracle(model, v, s, D, alt=alt)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("preset, suns", [
     ("earth", DAY),
@@ -249,20 +277,11 @@ def test_sweep_against_the_independent_march(preset, suns):
     ray below the horizon the distances stop short of the ground), the default
     tables: T within 0.1 %, S within 1 % (the cases outside are listed)."""
     m = models.get("bruneton08", presets.load(preset))
-    alt = 1000.0
-    r0 = m.atmosphere.bottom_radius_m + alt
     bad = []
     for el, sun_el in [(e, s) for e in SWEEP_ELS for s in suns]:
-        v, s = _dir(el, 30.0), _dir(sun_el, 180.0)
-        D = np.array(SWEEP_D)
-        disc = (r0 * v[2]) ** 2 - alt * (2 * r0 - alt)
-        if v[2] < 0 and disc >= 0:                  # the ray meets the ground
-            d_g = -r0 * v[2] - np.sqrt(disc)
-            D = np.unique(np.minimum(D, 0.999 * d_g))
-        T, S, _ = m.aerial(v[None], D, s, alt, WL)
-        T_o, S_o, _ = _oracle(m, v, s, D, alt=alt)
-        eT = np.abs(T[0] / T_o - 1).max(axis=1)
-        eS = np.abs(S[0] / np.maximum(S_o, 1e-30) - 1).max(axis=1)
+        D, (T, S, _), (T_o, S_o, _) = _sweep_case(m, el, sun_el)
+        eT = np.abs(T / T_o - 1).max(axis=1)
+        eS = np.abs(S / np.maximum(S_o, 1e-30) - 1).max(axis=1)
         bad += [(el, sun_el, round(d), round(100 * a, 3), round(100 * b, 2))
                 for d, a, b in zip(D, eT, eS, strict=True) if a > 1e-3 or b > 1e-2]
     assert not bad, f"{preset}: (el, sun, D, T err %, S err %) outside: {bad}"
