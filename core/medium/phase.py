@@ -15,6 +15,8 @@ from typing import Any, Protocol
 import numpy as np
 import numpy.typing as npt
 
+from .quadrature import gauss_legendre
+
 _INV_4PI = 1.0 / (4.0 * np.pi)
 
 
@@ -121,11 +123,11 @@ def gauss_legendre_peaked(g: float, n: int, lower: float = -1.0) -> tuple[np.nda
     exact for polynomials, when g < 0.5. Returns ``(mu, w)`` with sum(w) =
     1 - lower (2 on [-1, 1]).
     """
-    x, w = np.polynomial.legendre.leggauss(n)
+    x, w = gauss_legendre(n)
     g = max(float(g), 0.0)
     if g < 0.5:
         if lower == -1.0:
-            return x, w
+            return x.copy(), w.copy()
         return lower + (1.0 - lower) * 0.5 * (x + 1.0), w * (1.0 - lower) * 0.5
     # t in [0, 1] -> s = log(1 - mu + eps) uniform: dense near mu = 1.
     eps = max((1.0 - g) ** 2, 1e-12)

@@ -15,18 +15,10 @@ import numpy as np
 import numpy.typing as npt
 
 from ..geometry import distance_to_top, intersects_ground, point_along
+from .quadrature import gauss_legendre
 
 if TYPE_CHECKING:
     from .atmosphere import Atmosphere, Coefficients
-
-_GL_CACHE: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-
-
-def _gauss(n):
-    if n not in _GL_CACHE:
-        _GL_CACHE[n] = np.polynomial.legendre.leggauss(n)
-    return _GL_CACHE[n]
-
 
 def _kink_altitudes(atm):
     ks: set[float] = set()
@@ -50,7 +42,7 @@ def column_along(atm: Atmosphere, r: np.ndarray | float, mu: np.ndarray | float,
     d = np.asarray(d, dtype=np.float64)
     shape = np.broadcast(r, mu, d).shape
     r, mu, d = (np.broadcast_to(a, shape).ravel() for a in (r, mu, d))
-    x, w = _gauss(n)
+    x, w = gauss_legendre(n)
     C = len(atm.constituents)
     out = np.zeros((C, r.size))
     d_peri = np.clip(-r * mu, 0.0, d)

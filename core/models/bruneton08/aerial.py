@@ -50,13 +50,14 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ...geometry import distance_to_bottom, distance_to_top, intersects_ground, point_along
+from ...medium.quadrature import gauss_legendre
 from .azimuth import lookup as azimuth_lookup
 from .camera import blend_weight, disc_transmittance
 from .irradiance import direct_irradiance
 from .mappings import blend_mu_s, lerp_index, r_of_unit, rho_of_r, unit_to_index
 from .multiple import DensityOperator
 from .parallel import for_each
-from .single import _gl, phase_groups
+from .single import phase_groups
 from .transmittance import transmittance_to_ground
 
 if TYPE_CHECKING:
@@ -121,7 +122,7 @@ def ray_span(r0: float, mu: np.ndarray, bottom: float, top: float) -> tuple[np.n
 
 
 _INTEGRATION: dict[int, np.ndarray] = {}
-_GL = {GL_NODES: _gl(GL_NODES)}
+_GL = {GL_NODES: gauss_legendre(GL_NODES)}
 
 
 def _spectra(atm: Atmosphere, tab: Tables) -> tuple[Coefficients, np.ndarray]:

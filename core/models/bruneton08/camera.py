@@ -31,8 +31,9 @@ import numpy as np
 import numpy.typing as npt
 
 from ...geometry import distance_to_bottom, distance_to_top, intersects_ground
+from ...medium.quadrature import gauss_legendre
 from .parallel import for_each
-from .single import _gl, graded_nodes, view_optical_depth
+from .single import graded_nodes, view_optical_depth
 
 if TYPE_CHECKING:
     from ...medium.atmosphere import Atmosphere
@@ -79,7 +80,7 @@ class DiscTransmittance:
         theta = np.arccos(np.clip(c_edge + y, -1.0, 1.0))
         th_h = np.pi - np.arcsin(np.minimum(self.bottom / r, 1.0))
         u = theta - th_h
-        x, w = _gl(n_disc)
+        x, w = gauss_legendre(n_disc)
         p_max = np.arcsin(np.clip(-u / a, -1.0, 1.0)) if a > 0 else np.full_like(u, 0.5 * np.pi)
         # phi over [-pi/2, p_max]: the visible chord of the disc
         half = 0.5 * (p_max + 0.5 * np.pi)

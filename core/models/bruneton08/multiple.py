@@ -26,6 +26,7 @@ import numpy.typing as npt
 
 from ...geometry import distance_to_bottom, intersects_ground
 from ...medium import phase as phase_mod
+from ...medium.quadrature import gauss_legendre
 from .mappings import blend_mu_s, lerp_index
 from .parallel import for_each
 from .transmittance import transmittance_to_ground
@@ -109,7 +110,7 @@ def horizon_split_polar(g: float, n: int, sin_s: float) -> tuple[np.ndarray, np.
         if b >= 1.0:                 # the sun's piece: graded for a peaked phase
             x, w = phase_mod.gauss_legendre_peaked(g, int(m), lower=a)
         else:
-            x, w = np.polynomial.legendre.leggauss(int(m))
+            x, w = gauss_legendre(int(m))
             x, w = a + (b - a) * 0.5 * (x + 1.0), w * (b - a) * 0.5
         xs.append(x)
         ws.append(w)
@@ -137,8 +138,8 @@ def horizon_split_azimuths(ct: np.ndarray, st: np.ndarray, mu_s: float, sin_s: f
     for i in np.flatnonzero(np.abs(c) < 1.0 - 1e-9):
         a = float(np.arccos(c[i]))
         n1 = int(np.clip(round(n_phi * a / np.pi), 2, n_phi - 2))
-        x1, w1 = np.polynomial.legendre.leggauss(n1)
-        x2, w2 = np.polynomial.legendre.leggauss(n_phi - n1)
+        x1, w1 = gauss_legendre(n1)
+        x2, w2 = gauss_legendre(n_phi - n1)
         ph[i] = np.concatenate([0.5 * a * (x1 + 1), a + 0.5 * (np.pi - a) * (x2 + 1)])
         w[i] = np.concatenate([0.5 * a * w1, 0.5 * (np.pi - a) * w2])
     return ph, w

@@ -11,7 +11,6 @@ unit solar irradiance (E_sun = 1), lengths in m.
 """
 from __future__ import annotations
 
-import functools
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
@@ -19,6 +18,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ...geometry import distance_to_bottom, distance_to_top, intersects_ground
+from ...medium.quadrature import gauss_legendre
 from .parallel import for_each
 from .transmittance import SunPaths
 
@@ -32,14 +32,6 @@ if TYPE_CHECKING:
 #: Quadrature along each (r, mu) texel ray: (s, ws, ri, mui, hit, d or tau_v) of
 #: :func:`ray_samples` and :func:`single_scattering_table`.
 RaySamples = tuple[np.ndarray, ...]
-
-
-@functools.lru_cache(maxsize=64)
-def _gl(n):
-    x, w = np.polynomial.legendre.leggauss(n)
-    x.setflags(write=False)
-    w.setflags(write=False)
-    return x, w
 
 
 def phase_groups(atm: Atmosphere) -> list[tuple[PhaseFunction, list[int]]]:
@@ -60,7 +52,7 @@ def phase_groups(atm: Atmosphere) -> list[tuple[PhaseFunction, list[int]]]:
 def _graded_piece(lo, hi, m, toward_hi):
     """m Gauss-Legendre nodes and weights on [lo, hi], dense at hi or at lo:
     s = hi - L (1 - u)^2 or s = lo + L u^2 (ds/du = 0 at the dense end)."""
-    x, w = _gl(m)
+    x, w = gauss_legendre(m)
     u = 0.5 * (x + 1.0)                            # 0..1, ascending
     lo, hi = np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
     L = (hi - lo)[..., None]
@@ -123,7 +115,7 @@ def view_optical_depth(atm: Atmosphere, ext: np.ndarray, r: np.ndarray, mu: np.n
     """Optical depth (R, MU, S, W) from the texel origin to each sample, by nested quadrature."""
     R_, M_, S_ = s.shape
     edges = np.concatenate([np.zeros((R_, M_, 1)), s], axis=-1)
-    x, w = _gl(n_sub)
+    x, w = gauss_legendre(n_sub)
     lo, hi = edges[..., :-1], edges[..., 1:]
     hm, hr = 0.5 * (lo + hi), 0.5 * (hi - lo)
     pts = hm[..., None] + hr[..., None] * x                      # (R, MU, S, n)
