@@ -503,11 +503,24 @@ def interp_mu_s(v: Sequence[npt.ArrayLike], f: np.ndarray | float,
 def blend_mu_s(lo: npt.ArrayLike, hi: npt.ArrayLike, f: np.ndarray | float) -> np.ndarray:
     """Interpolate multiple scattering between two mu_s nodes: lo^(1-f) hi^f where
     both are positive (exact for a sky that falls exponentially with the sun's
-    elevation, as in twilight), linear elsewhere (docs/bruneton_accuracy.md)."""
+    elevation, as in twilight), linear elsewhere (docs/bruneton_accuracy.md).
+
+    Computed as lo (hi / lo)^f: one logarithm instead of two (the gather of
+    every order >= 2 calls this for each ray sample); where that is not a
+    positive finite number (a node not positive, or a ratio past the dtype's
+    range), again from the two logarithms or linearly."""
     lo = np.asarray(lo)
     hi = np.asarray(hi)
     f = np.asarray(f, dtype=lo.dtype if lo.dtype.kind == "f" else np.float64)
-    pos = (lo > 0) & (hi > 0)
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        geo = np.exp((1 - f) * np.log(np.where(pos, lo, 1)) + f * np.log(np.where(pos, hi, 1)))
-    return np.where(pos, geo, (1 - f) * lo + f * hi)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore", under="ignore"):
+        geo = np.exp(f * np.log(hi / lo)) * lo
+        odd = ~((geo > 0) & (geo < np.inf))  # a value not positive, or a ratio out of range
+        if not np.any(odd):
+            return geo
+        lo_o, hi_o, f_o = (np.broadcast_to(x, geo.shape)[odd] for x in (lo, hi, f))
+        pos = (lo_o > 0) & (hi_o > 0)
+        two = np.exp((1 - f_o) * np.log(np.where(pos, lo_o, 1)) +
+                     f_o * np.log(np.where(pos, hi_o, 1)))
+        geo = np.array(geo)                  # writable even where it came back 0-d
+        geo[odd] = np.where(pos, two, (1 - f_o) * lo_o + f_o * hi_o)
+    return geo

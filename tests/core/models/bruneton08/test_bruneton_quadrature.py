@@ -162,6 +162,26 @@ def test_geometric_blend_in_float32_as_the_gather_uses_it():
     assert a[0, 2] == pytest.approx(1e30, rel=1e-5) and 1e-44 < a[0, 1] < 1e30
 
 
+def test_geometric_blend_against_the_weighted_geometric_mean():
+    """lo^(1-f) hi^f where both are positive, (1-f) lo + f hi elsewhere, written out
+    with powers in float64; the blend works as lo (hi / lo)^f."""
+    rng = np.random.default_rng(11)
+    lo = 10.0 ** rng.uniform(-30, 5, (200, 3))
+    hi = 10.0 ** rng.uniform(-30, 5, (200, 3))
+    lo[::9], hi[4::11], lo[7::13], hi[7::13] = 0.0, 0.0, 0.0, 0.0
+    hi[2::17] = -1e-3                                   # not positive: linear
+    f = rng.uniform(0.0, 1.0, (200, 1))
+    pos = (lo > 0) & (hi > 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        want = np.where(pos, np.power(np.where(pos, lo, 1.0), 1 - f) *
+                        np.power(np.where(pos, hi, 1.0), f), (1 - f) * lo + f * hi)
+    np.testing.assert_allclose(blend_mu_s(lo, hi, f), want, rtol=1e-12, atol=0.0)
+    for dt in (np.float32, np.float64):                 # at both ends of the interval
+        got = blend_mu_s(lo.astype(dt), hi.astype(dt), np.zeros((200, 1), dt))
+        np.testing.assert_allclose(got, lo.astype(dt), rtol=2e-6 if dt == np.float32 else 1e-12)
+    assert float(blend_mu_s(2.0, 8.0, 0.5)) == pytest.approx(4.0)
+
+
 # -- the engine against the independent Monte Carlo solver ---------------------------
 
 
