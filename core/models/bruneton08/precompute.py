@@ -356,8 +356,10 @@ def precompute(atm: Atmosphere, wavelengths_nm: npt.ArrayLike,
             irradiance, st, say, timings, last_slices)
         if sub is not None:
             assert B is not None and multiple is not None
-            multiple = spectral.expand(multiple, B, sub)
-            irradiance = spectral.expand(irradiance, B, sub)
+            # a last order gathered at ``last_slices`` only left the other r nodes NaN
+            rows = [a for a in range(multiple.shape[0]) if not np.isnan(multiple[a]).all()]
+            multiple = spectral.expand(multiple, B, sub, rows)
+            irradiance = spectral.expand(irradiance, B, sub, rows)
     timings["total_s"] = time.perf_counter() - t_all
     say(1.0, "done")
     dt = np.dtype(st.dtype)

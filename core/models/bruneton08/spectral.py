@@ -15,6 +15,8 @@ at -4 to -8 deg, where the model's own error is 1-8 %.
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from ...medium.atmosphere import Atmosphere
@@ -65,11 +67,18 @@ def expansion_matrix(B: np.ndarray, index: np.ndarray) -> np.ndarray:
     return B @ np.linalg.pinv(B[index])
 
 
-def expand(table: np.ndarray, B: np.ndarray, index: np.ndarray) -> np.ndarray:
+def expand(table: np.ndarray, B: np.ndarray, index: np.ndarray,
+           rows: Sequence[int] | None = None) -> np.ndarray:
     """``table`` (..., K) at the wavelengths ``index`` -> (..., W) at all of them: per
     texel, log(table) fitted by least squares with the functions ``B`` (W, F).
     NaN (texels not computed) stays NaN; values are floored at 1e-30 of the
-    largest before the logarithm."""
+    largest before the logarithm. ``rows``: the indices along the first axis
+    that were computed; the others are all NaN and are not expanded."""
+    if rows is not None:
+        keep = sorted(set(rows))
+        out = np.full(table.shape[:-1] + (B.shape[0],), np.nan, dtype=table.dtype)
+        out[keep] = expand(table[keep], B, index)
+        return out
     t = np.asarray(table, dtype=np.float64)
     floor = 1e-30 * max(float(np.nanmax(t)) if t.size else 0.0, 1e-300)
     M = expansion_matrix(B, index)

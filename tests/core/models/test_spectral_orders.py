@@ -40,6 +40,22 @@ def test_expand_is_exact_in_the_basis_span_and_keeps_nan():
     assert spectral.choose(12, 6, 12) is None and spectral.choose(6, 6, 3) is None
 
 
+def test_expand_of_chosen_rows_leaves_the_rest_nan_and_matches_the_whole():
+    """``rows``: only those first-axis rows are fitted; each as the whole table gives it."""
+    B = spectral.basis(presets.load("earth"), WL)
+    idx = spectral.choose(12, B.shape[1], 7)
+    rng = np.random.default_rng(5)
+    part = np.exp(rng.normal(0.0, 0.8, (6, 3, len(idx)))).astype(np.float32)
+    part[[1, 4]] = np.nan                                   # rows the last order skipped
+    whole = spectral.expand(part, B, idx)
+    some = spectral.expand(part, B, idx, rows=[5, 0, 2, 3, 0])
+    assert some.shape == whole.shape and some.dtype == part.dtype
+    assert np.all(np.isnan(some[[1, 4]]))
+    np.testing.assert_allclose(some[[0, 2, 3, 5]], whole[[0, 2, 3, 5]], rtol=1e-6)
+    # a row left out of ``rows`` is NaN even where the table has numbers in it
+    assert np.all(np.isnan(spectral.expand(part, B, idx, rows=[0])[2]))
+
+
 @pytest.mark.parametrize("preset", ["earth", "mars"])
 def test_tables_with_fitted_wavelengths_match_all_computed(preset):
     """7 of 12 computed for orders >= 2: the sky within 0.3 % RMS of all 12 computed."""
