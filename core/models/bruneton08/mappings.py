@@ -505,22 +505,33 @@ def blend_mu_s(lo: npt.ArrayLike, hi: npt.ArrayLike, f: np.ndarray | float) -> n
     both are positive (exact for a sky that falls exponentially with the sun's
     elevation, as in twilight), linear elsewhere (docs/bruneton_accuracy.md).
 
-    Computed as lo (hi / lo)^f: one logarithm instead of two (the gather of
-    every order >= 2 calls this for each ray sample); where that is not a
+    Computed as lo (hi / lo)^f in one buffer: one logarithm instead of two (the
+    gather of every order >= 2 calls this for each ray sample). Where that is not a
     positive finite number (a node not positive, or a ratio past the dtype's
-    range), again from the two logarithms or linearly."""
+    range), linearly, or from the two logarithms where both nodes are positive."""
     lo = np.asarray(lo)
     hi = np.asarray(hi)
     f = np.asarray(f, dtype=lo.dtype if lo.dtype.kind == "f" else np.float64)
+    out = np.empty(np.broadcast_shapes(lo.shape, hi.shape, f.shape),
+                   dtype=np.result_type(lo, hi, f))
     with np.errstate(divide="ignore", invalid="ignore", over="ignore", under="ignore"):
-        geo = np.exp(f * np.log(hi / lo)) * lo
-        odd = ~((geo > 0) & (geo < np.inf))  # a value not positive, or a ratio out of range
-        if not np.any(odd):
-            return geo
-        lo_o, hi_o, f_o = (np.broadcast_to(x, geo.shape)[odd] for x in (lo, hi, f))
-        pos = (lo_o > 0) & (hi_o > 0)
-        two = np.exp((1 - f_o) * np.log(np.where(pos, lo_o, 1)) +
-                     f_o * np.log(np.where(pos, hi_o, 1)))
-        geo = np.array(geo)                  # writable even where it came back 0-d
-        geo[odd] = np.where(pos, two, (1 - f_o) * lo_o + f_o * hi_o)
-    return geo
+        np.divide(hi, lo, out=out)
+        np.log(out, out=out)
+        np.multiply(out, f, out=out)
+        np.exp(out, out=out)
+        np.multiply(out, lo, out=out)
+        if out.size == 0 or (out.min() > 0 and out.max() < np.inf):   # NaN fails both
+            return out
+        odd = out > 0
+        odd &= out < np.inf
+        np.logical_not(odd, out=odd)
+        lin = hi - lo
+        lin = lin * f
+        lin += lo
+        np.copyto(out, lin, where=odd)
+        odd &= lo > 0
+        odd &= hi > 0
+        if odd.any():                        # both positive, the ratio out of range
+            lo_o, hi_o, f_o = (np.broadcast_to(x, out.shape)[odd] for x in (lo, hi, f))
+            out[odd] = np.exp((1 - f_o) * np.log(lo_o) + f_o * np.log(hi_o))
+    return out
