@@ -19,15 +19,15 @@ table builds, and the CPU time the workers used (``cpu/wall/w``: the share
 of a core each worker got; on an idle machine near 1), and checks the
 scaling goals: N workers >= 0.85 N times one worker on each engine, a Dask
 worker within 1.3x of a local one (local 1 worker / Dask 1 worker <= 1.3),
-and table builds == distinct atmospheres (2) in every run. The figures are
+and table builds == distinct atmospheres (2) in every run. Every run is a
+fresh Python process, as a ``skybake batch`` command is. The figures are
 noisy while other work runs on the machine: the load average is printed
 beside each run.
 
 ``--baseline DIR`` runs every configuration twice in turn, with this
 checkout's code and with the package checked out at DIR (a worktree of an
-older commit), each run in a fresh process, so before and after see the
-same load; the goals are judged on this checkout's runs and both are
-printed.
+older commit), so before and after see the same load; the goals are judged
+on this checkout's runs and both are printed.
 
     python benchmarks/bench_batch.py [--bakes 200] [--repeat 3] [--json out.json]
     python benchmarks/bench_batch.py --engines dask,local --baseline ../wt-main
@@ -256,8 +256,10 @@ def main(argv=None) -> int:
     for _ in range(max(a.repeat, 1)):
         for engine, w, tables in runs:
             for label, code in versions:
-                r = _in_process(code, engine, w, tables, a.bakes) if a.baseline else \
-                    one_run(engine, w, tables, a.bakes)
+                # a fresh process per run, as ``skybake batch`` is: a LocalCluster leaves
+                # its client's threads running in the process that started it, and the
+                # local engine's CPU time (this process and its pool) counted them
+                r = _in_process(code, engine, w, tables, a.bakes)
                 r["code"] = label.strip() or "after"
                 out.append(r)
                 rates[label].setdefault((engine, w, tables), []).append(r["bakes_per_s"])
