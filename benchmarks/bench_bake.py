@@ -20,7 +20,8 @@ script from start to exit, with that process's peak memory (its own
   ``earth --altitude 1000`` and ``10000``, ``earth-bodhaine``, a user's TOML
   atmosphere (``benchmarks/aerosol_hg075.toml``) and ``mars``;
 * **cached**: the same bake of ``earth`` with its tables on disk from a
-  previous run (a fresh cache folder, filled once before timing);
+  previous run (a fresh cache folder, filled once before timing); and a bake
+  5 km up into a cache folder filled by one bake 1 km up (a camera moved);
 * **Blender**: Blender 5.0's Multiple Scattering sky (``ShaderNodeTexSky``,
   ``MULTIPLE_SCATTERING``) rendered by Cycles at 1 sample through a panoramic
   equirectangular camera at the same size, EXR written, through the bpy
@@ -311,8 +312,14 @@ def main(argv: list[str] | None = None) -> int:
         cached_dir = os.path.join(tmp, "cache_warm")
         say("filling the cache for the cached bake")
         _skybake(CASES["earth"], tmp, cached_dir)
-        todo = [(n, CASES[n], None) for n in names] + [("earth, tables cached", CASES["earth"],
-                                                         cached_dir)]
+        # another camera height after one bake above the ground (a slider, a sweep)
+        moved_dir = os.path.join(tmp, "cache_moved")
+        say("filling the cache with a bake 1 km up")
+        _skybake(CASES["earth-1km"], tmp, moved_dir)
+        todo = [(n, CASES[n], None) for n in names] + [
+            ("earth, tables cached", CASES["earth"], cached_dir),
+            ("earth-5km, after a 1 km bake", ["--preset", "earth", "--altitude", "5000"],
+             moved_dir)]
         for name, args, cache in todo:
             ours, theirs = [], []
             for _ in range(a.repeats):

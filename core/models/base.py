@@ -317,6 +317,12 @@ class SkyModel:
         """'memory', 'disk', 'atlas' or 'miss' for models with tables; 'none' otherwise."""
         return "none"
 
+    def table_altitudes(self, altitude_m: float = 0.0) -> list[float] | None:
+        """The camera altitudes (m) that the tables for a camera at ``altitude_m``
+        hold: the camera's own with the ``altitude_slice`` option, else None (every
+        altitude, or no tables)."""
+        return [float(altitude_m)] if self.options.get("altitude_slice") else None
+
     def scattering_orders(self) -> str | None:
         """The scattering orders the radiance holds, as text (None: unspecified)."""
         return None if self.capabilities.multiple_scattering else "1"

@@ -506,7 +506,11 @@ def plan(request: BakeRequest, model: SkyModel | None = None,
         (None if cap.multiple_scattering else "1")
 
     sliced = bool(opts.get("altitude_slice"))
-    altitudes = [float(request.altitude_m)] if sliced else "all (the model's full altitude range)"
+    held = (probe.table_altitudes(request.altitude_m) if probe is not None else
+            ([float(request.altitude_m)] if sliced else None))
+    altitudes: list[float] | str = held if held is not None else (
+        "every altitude (one table set serves any camera height)" if sliced and
+        cls.precompute.tables else "all (the model's full altitude range)")
     n_pix = request.width * request.resolved_height
     mem = n_pix * _BYTES_PER_PIXEL + CHUNK_DIRECTIONS * wl.size * 8 * 4
     sun_plan = SunPlan(source=source, when_utc=when, elevation_deg=float(el),

@@ -159,10 +159,28 @@ class Bruneton08(SkyModel):
 
     # -- precompute ------------------------------------------------------------
     def _altitudes(self, altitude_m):
-        """The altitudes the tables hold: the camera's (altitude slice) or all (None)."""
+        """The altitudes the tables hold: the camera's (altitude slice) or all (None).
+
+        With ``altitude_slice`` only a camera on the ground gets a slice of its
+        own (the turbidity atlas holds the ground's; a ground camera rarely
+        moves). A camera above the ground gets tables at every altitude: orders
+        >= 2 are computed at every altitude either way and its single
+        scattering is a slice at the camera's own altitude either way
+        (``camera_single``), so they cost about as much as its slice (0-10 %
+        more: the last order and the spectral fit at every r node), agree with
+        it to the geometric tail's ratio (0.1-0.6 %), and serve every other
+        camera altitude (a slider, an animated camera, a sweep) and the aerial
+        perspective from one precompute. Without ``exact_camera_slice`` the
+        render would read the 4-D single table, so the slice stays."""
         if not self.altitude_slice:
             return None
-        return [float(min(altitude_m, self.atmosphere.thickness_m))]
+        alt = float(min(altitude_m, self.atmosphere.thickness_m))
+        if alt > 0.0 and self.exact_camera_slice:
+            return None
+        return [alt]
+
+    def table_altitudes(self, altitude_m: float = 0.0) -> list[float] | None:
+        return self._altitudes(altitude_m)
 
     def cache_key(self, wavelengths_nm: npt.ArrayLike, altitude_m: float = 0.0) -> str:
         k = self._key(wavelengths_nm, self._altitudes(altitude_m))

@@ -44,11 +44,13 @@ def test_stored_tables_give_the_same_sky(altitude_slice, altitude_m):
     back = tables_from_arrays(a, atm, WL, m.settings, m.multiple_settings)
     assert back is not None
     # a full single table is not stored until read (``Tables.single_pending``):
-    # then computed again from the stored optical depths
-    assert ("single" in a) == altitude_slice
+    # then computed again from the stored optical depths; a slice only for a
+    # camera on the ground (above it the tables hold every altitude)
+    sliced = altitude_slice and altitude_m == 0.0
+    assert ("single" in a) == sliced
     np.testing.assert_allclose(back.single, t.single, rtol=1e-6, atol=0)
     assert back.single.dtype == np.float32
-    if altitude_slice:
+    if sliced:
         # orders >= 2 only at the r nodes next to the camera, NaN at the others
         kept = ~np.isnan(back.multiple).all(axis=(1, 2, 3, 4))
         assert 2 <= kept.sum() <= 3 < len(kept)
