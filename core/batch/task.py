@@ -133,7 +133,7 @@ def precompute(spec: dict) -> dict:
         with _LOCK, reuse_atmospheres():
             p = make_plan(req, probe_cache=False)
             built = build_model(p)
-        out.update(key=built.cache.key, hit="memory" if built.reused else built.tables or "none")
+        out.update(key=built.cache.key, hit=built.tables or "none")
         if spec.get("mode") == "scatter":
             d = req.cache_dir or _local_cache_dir()
             names = [f"{built.cache.key}{ext}" for ext in (".npz", ".json")]

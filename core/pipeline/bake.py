@@ -170,9 +170,17 @@ def build_model(plan: Plan, progress: Callable[[float, str], None] | None = None
     cache = plan.cache
     if key in _MODEL_CACHE:
         _MODEL_CACHE.move_to_end(key)
-        cache = dataclasses.replace(cache, status="in memory (model reused from an earlier bake)",
-                                    hit="memory" if cls.precompute.tables else cache.hit)
-        return ModelBuild(_MODEL_CACHE[key], True, cache)
+        model = _MODEL_CACHE[key]
+        cache = dataclasses.replace(
+            cache, key=model.cache_key(plan.wavelengths_nm, plan.altitude_m) or cache.key,
+            status="in memory (model reused from an earlier bake)")
+        if cls.precompute.tables:
+            # the model keeps the tables of its last altitude: another camera height
+            # may need others, loaded or computed now, and said so
+            hit = (model.prepare(plan.wavelengths_nm, plan.altitude_m, progress) if prepare
+                   else "memory")
+            cache = dataclasses.replace(cache, hit=hit)
+        return ModelBuild(model, True, cache)
     model = cls(plan.atmosphere, **opts)
     cache = dataclasses.replace(
         cache, key=model.cache_key(plan.wavelengths_nm, plan.altitude_m) or cache.key)

@@ -11,6 +11,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 import repo_paths
 from batch_plans import sweep_plan, write_plan
@@ -242,3 +243,35 @@ def test_an_unwritable_manifest_stops_before_any_bake(tmp_path, capsys):
     rc = cli.main(["batch", path, "-q", "--manifest", str(tmp_path / "a_file" / "m")])
     assert rc == 2 and "manifest" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+def test_camera_heights_above_the_ground_share_one_table_build(tmp_path):
+    """A sweep over camera heights: the ground has its slice, every height above
+    it reads one table set for every altitude (one precompute, not one per height)."""
+    entries = "".join(f"""
+[[sweep]]
+output = "out/h{alt}_{{time:%H%M}}.exr"
+presets = ["earth"]
+places = [{{ name = "munich", lat = 48.14, lon = 11.58, timezone = "Europe/Berlin" }}]
+dates = [2026-06-21]
+times = ["09:00", "15:00"]
+width = 32
+altitude = {alt}
+""" for alt in (0.0, 500.0, 3000.0, 12000.0))
+    from batch_plans import DEFAULTS
+    path = write_plan(tmp_path, DEFAULTS + 'cache_dir = "cache"\n' + entries)
+    plan = load_batch(path)
+    assert sorted({u.request.altitude_m for u in plan.units}) == [0.0, 500.0, 3000.0, 12000.0]
+    rep = run_batch(plan, workers=1, progress=False)
+    assert (rep.count("done"), rep.count("failed")) == (8, 0)
+    assert rep.tables_computed == 2
+    rows, _ = _manifest(str(tmp_path / "plan.manifest"))
+    for r in rows:                          # each texture is its own height's sky
+        assert os.path.getsize(os.path.join(str(tmp_path), r["file"])) == r["file_bytes"]
+    skies = {}
+    for u in plan.units:
+        img, _ = exr.read_exr(u.request.output_exr)
+        skies[(u.request.altitude_m, u.time_local)] = img
+    t = sorted({k[1] for k in skies})[0]
+    for lo, hi in ((500.0, 3000.0), (3000.0, 12000.0)):
+        assert not np.allclose(skies[(lo, t)], skies[(hi, t)], rtol=1e-3)
