@@ -17,7 +17,8 @@ script from start to exit, with that process's peak memory (its own
   ``earth --turbidity 4.3`` and ``earth --albedo 0.3`` (their orders >= 2
   from the turbidity atlas, ``core/models/bruneton08/atlas.py``), and those
   that compute them: ``earth-hazy`` with the atlas switched off,
-  ``earth --altitude 1000`` and ``10000``, ``earth-bodhaine``, a user's TOML
+  ``earth --altitude 1000`` and ``10000``, ``earth-hazy --altitude 1000``,
+  ``earth-bodhaine``, a user's TOML
   atmosphere (``benchmarks/aerosol_hg075.toml``) and ``mars``;
 * **cached**: the same bake of ``earth`` with its tables on disk from a
   previous run (a fresh cache folder, filled once before timing); and a bake
@@ -73,6 +74,7 @@ CASES = {
     "earth-hazy-computed": ["--preset", "earth-hazy", "--model-option", "atlas=false"],
     "earth-1km": ["--preset", "earth", "--altitude", "1000"],
     "earth-10km": ["--preset", "earth", "--altitude", "10000"],
+    "earth-hazy-1km": ["--preset", "earth-hazy", "--altitude", "1000"],
     "earth-bodhaine": ["--preset", "earth-bodhaine"],
     "user-toml": ["--preset", os.path.join(ROOT, "benchmarks", "aerosol_hg075.toml")],
     "mars": ["--preset", "mars"],

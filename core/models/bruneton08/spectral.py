@@ -73,15 +73,19 @@ def expand(table: np.ndarray, B: np.ndarray, index: np.ndarray,
     texel, log(table) fitted by least squares with the functions ``B`` (W, F).
     NaN (texels not computed) stays NaN; values are floored at 1e-30 of the
     largest before the logarithm. ``rows``: the indices along the first axis
-    that were computed; the others are all NaN and are not expanded."""
-    if rows is not None:
-        keep = sorted(set(rows))
-        out = np.full(table.shape[:-1] + (B.shape[0],), np.nan, dtype=table.dtype)
-        out[keep] = expand(table[keep], B, index)
+    that were computed; the others are all NaN and are not expanded. The fit
+    goes one index of the first axis at a time, so that its float64
+    temporaries are a row's, not the table's (a hazy table at every altitude:
+    about 0.4 GiB of them at once)."""
+    keep = list(range(table.shape[0])) if rows is None else sorted(set(rows))
+    out = np.full(table.shape[:-1] + (B.shape[0],), np.nan, dtype=table.dtype)
+    if not keep:
         return out
-    t = np.asarray(table, dtype=np.float64)
-    floor = 1e-30 * max(float(np.nanmax(t)) if t.size else 0.0, 1e-300)
-    M = expansion_matrix(B, index)
+    kept = table if rows is None else table[keep]
+    floor = 1e-30 * max(float(np.nanmax(kept)) if kept.size else 0.0, 1e-300)
+    Mt = expansion_matrix(B, index).T
     with np.errstate(invalid="ignore"):
-        out = np.exp(np.log(np.maximum(t, floor)) @ M.T)
-    return out.astype(table.dtype)
+        for a in keep:
+            t = np.asarray(table[a], dtype=np.float64)
+            out[a] = np.exp(np.log(np.maximum(t, floor)) @ Mt)
+    return out
