@@ -726,6 +726,24 @@ SCENARIO = addon_scenario.script(r'''
                                                  .inputs["Rotation"].default_value[2]), 4),
                               len(world_mod.find_groups())]
 
+    mark('9b')
+    # 9b. A camera moved up: the second height's sky from the first height's tables.
+    req_mod = import_module(MOD + ".addon.request")
+    cbake = import_module(MOD + ".core.pipeline.bake")
+    hs = bpy.data.scenes.new("Heights")
+    hs.skybake.model = "bruneton08"
+    hs.skybake.width, hs.skybake.height = 64, 32
+    R["heights"], skies = [], []
+    for alt in (1000.0, 4000.0):
+        hs.skybake.altitude = alt
+        out = os.path.join(BASE, "heights", f"h{int(alt)}.exr")
+        req = req_mod.build_request(hs, output_exr=out)
+        res = cbake.bake(req)
+        R["heights"].append([res.plan.cache.hit, res.plan.cache.key])
+        skies.append(exr.read_exr(res.exr_path)[0][..., :3])
+    R["heights_differ"] = bool(np.abs(skies[0] - skies[1]).max() > 1e-3 * skies[0].max())
+    bpy.data.scenes.remove(hs)
+
     R["top_level_core_after"] = "core" in sys.modules or "skybake" in sys.modules
     R["blocked_loaded"] = sorted(n for n in sys.modules
                                  if n.split(".")[0] in blocked_imports.BLOCKED)
@@ -1011,6 +1029,14 @@ def test_compare_without_camera_uses_the_test_scene(scenario):
     assert max(abs(a - b) for a, b in zip(p["top"], p["bottom"], strict=True)) > 20   # ground below
     # The test scene, its world and lamp are gone again; nothing else changed.
     assert _get(scenario, "nocam_unchanged") is True
+
+
+@pytest.mark.blender
+def test_a_second_camera_height_reuses_the_first_heights_tables(scenario):
+    (hit1, key1), (hit2, key2) = _get(scenario, "heights")
+    assert hit1 in ("computed", "disk") and hit2 == "memory"
+    assert key1 == key2                         # one table set for every height above the ground
+    assert _get(scenario, "heights_differ") is True
 
 
 @pytest.mark.blender
