@@ -167,35 +167,31 @@ def build_model(plan: Plan, progress: Callable[[float, str], None] | None = None
     opts = plan.model_kwargs
     key = (plan.model, plan.atmosphere_hash, tuple(plan.wavelengths_nm),
            repr(sorted((k, repr(v)) for k, v in opts.items())))
-    cache = plan.cache
-    if key in _MODEL_CACHE:
+    reused = key in _MODEL_CACHE
+    if reused:
         _MODEL_CACHE.move_to_end(key)
         model = _MODEL_CACHE[key]
-        cache = dataclasses.replace(
-            cache, key=model.cache_key(plan.wavelengths_nm, plan.altitude_m) or cache.key,
-            status="in memory (model reused from an earlier bake)")
-        if cls.precompute.tables:
-            # the model keeps the tables of its last altitude: another camera height
-            # may need others, loaded or computed now, and said so
-            hit = (model.prepare(plan.wavelengths_nm, plan.altitude_m, progress) if prepare
-                   else "memory")
-            cache = dataclasses.replace(cache, hit=hit)
-        return ModelBuild(model, True, cache)
-    model = cls(plan.atmosphere, **opts)
+    else:
+        model = cls(plan.atmosphere, **opts)
     cache = dataclasses.replace(
-        cache, key=model.cache_key(plan.wavelengths_nm, plan.altitude_m) or cache.key)
-    if cls.precompute.tables:
+        plan.cache, key=model.cache_key(plan.wavelengths_nm, plan.altitude_m) or plan.cache.key)
+    if reused:
+        cache = dataclasses.replace(cache, status="in memory (model reused from an earlier bake)")
+    elif cls.precompute.tables:
         status = model.cache_status(plan.wavelengths_nm, plan.altitude_m)
         cache = dataclasses.replace(
             cache, status=status if cache.enabled or status == "atlas" else "disabled")
-    # the tables now: the first frame is not charged for them, failures surface early
-    hit = model.prepare(plan.wavelengths_nm, plan.altitude_m, progress) if prepare else None
+    # the tables now: the first frame is not charged for them, failures surface early; a
+    # reused model keeps its last camera height's tables, and another height may need others
+    hit = (model.prepare(plan.wavelengths_nm, plan.altitude_m, progress) if prepare
+           else "memory" if reused and cls.precompute.tables else None)
     if hit is not None:
         cache = dataclasses.replace(cache, hit=hit)
-    _MODEL_CACHE[key] = model
-    while len(_MODEL_CACHE) > _MODEL_CACHE_SIZE:
-        _MODEL_CACHE.popitem(last=False)
-    return ModelBuild(model, False, cache)
+    if not reused:
+        _MODEL_CACHE[key] = model
+        while len(_MODEL_CACHE) > _MODEL_CACHE_SIZE:
+            _MODEL_CACHE.popitem(last=False)
+    return ModelBuild(model, reused, cache)
 
 
 # ---------------------------------------------------------------------------

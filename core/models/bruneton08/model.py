@@ -166,7 +166,7 @@ class Bruneton08(SkyModel):
         moves). A camera above the ground gets tables at every altitude: orders
         >= 2 are computed at every altitude either way and its single
         scattering is a slice at the camera's own altitude either way
-        (``camera_single``), so they cost about as much as its slice (0-15 %
+        (``camera_single``), so they cost about as much as its slice (3-9 %
         more: the last order and the spectral fit at every r node), agree with
         it to the geometric tail's ratio (0.1-0.6 %), and serve every other
         camera altitude (a slider, an animated camera, a sweep) and the aerial
