@@ -16,10 +16,11 @@ the slice index is off by 1.5 %) -- the same arithmetic on
 Blender 4.5 (whose Map UV has no bilinear filter) and 5.x. Below the
 volume's near distance T fades to 1 and S to 0 linearly; beyond its far
 distance the last slice is used. Background pixels (Depth at or beyond the
-camera's clip end: the sky texture, which already holds the atmosphere)
-and pixels without a Depth (0: Cycles in the viewport compositor, which
-gives passes to EEVEE only) pass unchanged. S is weighted by the pixel's alpha, so a transparent
-film's edges stay premultiplied.
+camera's clip end, or Position zero: the sky texture, which already holds
+the atmosphere) and pixels without a Depth (0: Cycles in the viewport
+compositor, which gives passes to EEVEE only) pass unchanged. S is
+weighted by the pixel's alpha, so a transparent film's edges stay
+premultiplied.
 
 The artist's compositor nodes are never deleted: the group node is added
 beside them, each link from a Render Layers' Image output is rerouted
@@ -211,6 +212,10 @@ def build_group(ng: bpy.types.NodeTree, layout: Layout, images: tuple, *,
         ng.links.new(scaled.outputs[0], length.inputs[0])
         d = length.outputs["Value"]
         dx, dy, dz = g.separate(scaled.outputs[0])
+        at = ng.nodes.new("ShaderNodeVectorMath")
+        at.operation = 'LENGTH'
+        ng.links.new(gin.outputs["Position"], at.inputs[0])
+        surface = g.math('GREATER_THAN', at.outputs["Value"], 0.0)
     else:
         px, py, pz = g.separate(gin.outputs["Position"])
         dx, dy, dz = (g.math('MULTIPLY', g.math('SUBTRACT', p, gin.outputs[c]), metres_per_unit)
@@ -218,6 +223,8 @@ def build_group(ng: bpy.types.NodeTree, layout: Layout, images: tuple, *,
         d = g.math('SQRT', g.math('ADD', g.math('MULTIPLY', dx, dx),
                                   g.math('ADD', g.math('MULTIPLY', dy, dy),
                                          g.math('MULTIPLY', dz, dz))))
+        surface = g.math('GREATER_THAN', g.math('MAXIMUM', g.math('ABSOLUTE', px), g.math(
+            'MAXIMUM', g.math('ABSOLUTE', py), g.math('ABSOLUTE', pz))), 0.0)
     # Direction -> (u, v) of the volume (aerial_layout.direction_uv).
     # Blender's DIVIDE gives 0 for d = 0 and ARCSINE clamps its argument to [-1, 1].
     e = g.math('ARCSINE', g.math('DIVIDE', dz, d))
@@ -246,7 +253,7 @@ def build_group(ng: bpy.types.NodeTree, layout: Layout, images: tuple, *,
         sample = _bilinear_sampler(g, layout, u, v, s0, fs)
     else:
         sample = _nearest_sampler(g, layout, u, v, s0, fs)
-    _compose(g, gin, gout, sample(t_node), sample(s_node), d, near, background_depth)
+    _compose(g, gin, gout, sample(t_node), sample(s_node), d, near, background_depth, surface)
     ng["skybake_layout"] = json.dumps(layout.to_dict())
 
 
@@ -302,8 +309,13 @@ def _nearest_sampler(g: _Graph, layout: Layout, u, v, s0, fs):
 
 
 def _compose(g: _Graph, gin, gout, log_transmittance, inscatter, d, near: float,
-             background_depth: float) -> None:
-    """out = T * image + S (faded in below ``near``, none on the background)."""
+             background_depth: float, surface) -> None:
+    """out = T * image + S (faded in below ``near``, none on the background).
+
+    ``surface`` is 1 where the Position pass is not zero: every engine
+    writes 0 there on the background, where EEVEE before 5.3 writes a Depth
+    reconstructed from its depth buffer, 4.7 % short of a 100 km clip end
+    with a 0.1 m clip start."""
     ng = g.tree
     # The T image holds ln T (exact between slices for a uniform stretch of air).
     log_t = ng.nodes.new("CompositorNodeSeparateColor")
@@ -314,8 +326,9 @@ def _compose(g: _Graph, gin, gout, log_transmittance, inscatter, d, near: float,
     transmittance = t_rgb.outputs[0]
     # Weight: 0 on the background, d / near below near, else 1.
     # Depth 0: no pass there (Blender's viewport compositor gives passes to EEVEE only).
-    fg = g.math('MULTIPLY', g.math('LESS_THAN', gin.outputs["Depth"], background_depth),
-                g.math('GREATER_THAN', gin.outputs["Depth"], 0.0))
+    fg = g.math('MULTIPLY', g.math('MULTIPLY', g.math('LESS_THAN', gin.outputs["Depth"],
+                                                      background_depth),
+                                   g.math('GREATER_THAN', gin.outputs["Depth"], 0.0)), surface)
     wgt = g.math('MULTIPLY', fg, g.math('DIVIDE', d, near, clamp=True))
     t_eff = g.mix(wgt, (1.0, 1.0, 1.0, 1.0), transmittance)
     s_eff = g.mix(g.math('MULTIPLY', wgt, gin.outputs["Alpha"]), (0.0, 0.0, 0.0, 1.0), inscatter)

@@ -9,14 +9,19 @@ settings and no Skybake (a farm).
 Each plane's expected pixel is computed here from the geometry alone: the
 pixel centre's ray of the pinhole camera, intersected with the plane, gives
 the view direction and distance that ``aerial`` is asked about; the
-rendered value must be ``T * emission + S`` of that answer. EEVEE needs a
-GPU context: its half runs where one exists (``/dev/nvidia0`` or
-``/dev/dri``, or ``SKYBAKE_TEST_EEVEE=1``) and is skipped otherwise.
+rendered value must be ``T * emission + S`` of that answer. EEVEE needs an
+OpenGL context: its half runs where a GPU device (``/dev/nvidia0``,
+``/dev/dri``) or an EGL library (Mesa's software renderer on a machine with
+no GPU: about 30 s more per Blender, shaders compiled on the CPU) exists, on
+Windows and macOS, or with ``SKYBAKE_TEST_EEVEE=1``; ``SKYBAKE_TEST_EEVEE=0``
+skips it.
 """
 
 from __future__ import annotations
 
+import ctypes.util
 import os
+import sys
 from pathlib import Path
 
 import addon_scenario
@@ -28,8 +33,11 @@ pytestmark = pytest.mark.blender
 
 
 def _eevee_wanted() -> bool:
-    return os.environ.get("SKYBAKE_TEST_EEVEE") == "1" or os.path.exists("/dev/nvidia0") \
-        or os.path.exists("/dev/dri")
+    flag = os.environ.get("SKYBAKE_TEST_EEVEE")
+    if flag in ("0", "1"):
+        return flag == "1"
+    return sys.platform in ("win32", "darwin") or os.path.exists("/dev/nvidia0") \
+        or os.path.exists("/dev/dri") or ctypes.util.find_library("EGL") is not None
 
 
 SCENARIO = addon_scenario.script(r'''
@@ -300,7 +308,7 @@ def _close(got, expected, rel):
 @pytest.mark.parametrize("engine", ["cycles", "eevee"])
 def test_planes_match_core_aerial(scenario, engine):
     if engine == "eevee" and not _eevee_wanted():
-        pytest.skip("EEVEE needs a GPU context (none here: no /dev/nvidia0 or /dev/dri)")
+        pytest.skip("EEVEE needs an OpenGL context (none here: no GPU device, no EGL library)")
     rows = addon_scenario.get(scenario, f"{engine}_expect")
     got = scenario[f"{engine}_got"]
     assert scenario[f"{engine}_status"] == "", scenario[f"{engine}_status"]
@@ -315,7 +323,7 @@ def test_planes_match_core_aerial(scenario, engine):
 @pytest.mark.parametrize("engine", ["cycles", "eevee"])
 def test_switch_off_restores_render_and_graph(scenario, engine):
     if engine == "eevee" and not _eevee_wanted():
-        pytest.skip("EEVEE needs a GPU context (none here: no /dev/nvidia0 or /dev/dri)")
+        pytest.skip("EEVEE needs an OpenGL context (none here: no GPU device, no EGL library)")
     on_graph = addon_scenario.get(scenario, f"{engine}_graph_on")
     base = scenario["base"]
     never = np.load(base / f"{engine}_never.npy")
