@@ -57,6 +57,7 @@ from .irradiance import direct_irradiance
 from .mappings import blend_mu_s, lerp_index, r_of_unit, rho_of_r, unit_to_index
 from .multiple import DensityOperator
 from .parallel import for_each
+from .render import lookup_mu_azimuth, multiple_slice
 from .single import phase_groups
 from .transmittance import transmittance_to_ground
 
@@ -479,6 +480,20 @@ def aerial_blocks(atm: Atmosphere, tab: Tables, view_dirs: np.ndarray, distances
     return T, S, S1
 
 
+def _camera_multiple(tab: Tables, r0: float, mu_s0: float) -> np.ndarray:
+    """``render.multiple_slice`` at (r0, mu_s0) as (MU*A, W), the last one kept with
+    the tables (every block of a frame's rays reads it)."""
+    memo = tab.__dict__.setdefault("_aerial_mslice", {})
+    key = (float(r0), float(mu_s0), id(tab.multiple))
+    flat = memo.get(key)
+    if flat is None:
+        sl = multiple_slice(tab, r0, mu_s0)
+        flat = np.ascontiguousarray(sl.reshape(-1, sl.shape[-1]))
+        memo.clear()
+        memo[key] = flat
+    return flat
+
+
 def table_ratio(tab: Tables, r0: float, mu: np.ndarray, mu_s0: float, nu: np.ndarray,
                 ground: np.ndarray, start: np.ndarray, marched: np.ndarray) -> np.ndarray:
     """Per ray (N, W): the tables' orders >= 2 for the whole ray from its start
@@ -489,9 +504,14 @@ def table_ratio(tab: Tables, r0: float, mu: np.ndarray, mu_s0: float, nu: np.nda
     the atmosphere gives the sky itself."""
     if tab.multiple is None:
         return np.ones_like(marched)
-    rs, mus_ = point_along(r0, mu, start)
-    mus_s = np.clip((r0 * mu_s0 + start * nu) / rs, -1.0, 1.0)
-    S = azimuth_lookup(tab.multiple, tab.mgrid, rs, mus_, mus_s, nu, ground=ground)
+    if not np.any(start):
+        # a camera inside the atmosphere: every ray starts at (r0, mu_s0), the same
+        # numbers from the orders >= 2 sliced there once (as the sky renders them)
+        S = lookup_mu_azimuth(tab.mgrid, _camera_multiple(tab, r0, mu_s0), r0, mu, mu_s0, nu)
+    else:
+        rs, mus_ = point_along(r0, mu, start)
+        mus_s = np.clip((r0 * mu_s0 + start * nu) / rs, -1.0, 1.0)
+        S = azimuth_lookup(tab.multiple, tab.mgrid, rs, mus_, mus_s, nu, ground=ground)
     with np.errstate(divide="ignore", invalid="ignore"):
         f = np.where((marched > 0) & (S > 0), S / np.where(marched > 0, marched, 1.0), 1.0)
     # a ray that ends on the ground is seen through the scene, not as sky: the march

@@ -78,6 +78,22 @@ def _sliced_table(table, r_w, s_w):
     return out if not np.isscalar(out) else np.zeros(table.shape[1:2] + table.shape[3:])
 
 
+def multiple_slice(tab: Tables, r0: float, mu_s: float) -> np.ndarray:
+    """Orders >= 2 at one camera radius ``r0`` (m) and sun zenith cosine ``mu_s``
+    on azimuth nodes (``azimuth``, as ``Tables.multiple_scattering``): (MU, A, W)
+    float64, linear in r and ``interp_mu_s`` in mu_s with the weights that
+    ``azimuth.lookup`` gives every ray of that camera."""
+    mg = tab.mgrid
+    m_az = azimuth_table(tab)
+    mr_w = [(i, w) for i, w in _slice_weights(mg.r_index(np.asarray(r0)), mg.n_r) if w != 0.0]
+    ms_w = _slice_weights(mg.mu_s_index(np.asarray(mu_s)), mg.n_mu_s)
+    if len(ms_w) == 2:
+        k, n_s = ms_w[0][0], mg.n_mu_s
+        return interp_mu_s([_sliced_table(m_az, mr_w, [(min(max(k + d, 0), n_s - 1), 1.0)])
+                            for d in (-1, 0, 1, 2)], ms_w[1][1], 1 <= k <= n_s - 3)
+    return _sliced_table(m_az, mr_w, ms_w)
+
+
 def _mu_nu_corners(grid, r0, mu, mu_s, nu):
     """Flat (mu, nu) corner indices (4, N) and weights (4, N) on one r slice.
 
@@ -107,7 +123,7 @@ def _lookup_mu_nu(grid, flat, r0, mu, mu_s, nu, dt):
     return _bilinear(flat, idx, w, dt)
 
 
-def _lookup_mu_azimuth(grid, flat, r0, mu, mu_s, nu, dt):
+def lookup_mu_azimuth(grid, flat, r0, mu, mu_s, nu, dt=np.float64):
     """Bilinear (mu, azimuth) lookup of a sliced orders >= 2 table ``flat``
     (MU*A, C) on azimuth nodes (``azimuth``): (N, C)."""
     A = flat.shape[0] // grid.n_mu
@@ -435,17 +451,8 @@ def render_sliced(atm: Atmosphere, tab: Tables, view_dirs: np.ndarray, sun_dir: 
     single_flat = np.ascontiguousarray(single.reshape(g.n_mu * g.n_nu, G * K), dtype=dt)
     multi_flat = None
     if tab.multiple is not None:
-        # on azimuth nodes (``azimuth``), as Tables.multiple_scattering
-        m_az = azimuth_table(tab)
-        mr_w = [(i, w) for i, w in _slice_weights(mg.r_index(np.asarray(r0)), mg.n_r) if w != 0.0]
-        ms_w = _slice_weights(mg.mu_s_index(np.asarray(mu_s)), mg.n_mu_s)
-        if len(ms_w) == 2:
-            k, n_s = ms_w[0][0], mg.n_mu_s
-            sl = interp_mu_s([_sliced_table(m_az, mr_w, [(min(max(k + d, 0), n_s - 1), 1.0)])
-                              for d in (-1, 0, 1, 2)], ms_w[1][1], 1 <= k <= n_s - 3)
-        else:
-            sl = _sliced_table(m_az, mr_w, ms_w)
-        multi_flat = np.ascontiguousarray((sl @ P).reshape(-1, K), dtype=dt)
+        multi_flat = np.ascontiguousarray((multiple_slice(tab, r0, mu_s) @ P).reshape(-1, K),
+                                          dtype=dt)
     # ground: Lambertian, T(camera -> ground) albedo / pi (E_direct + E_indirect)(ground mu_s)
     albedo = np.asarray(atm.ground_albedo(wl), dtype=np.float64)
     a_sun = atm.sun_angular_radius_rad
@@ -483,7 +490,7 @@ def render_sliced(atm: Atmosphere, tab: Tables, view_dirs: np.ndarray, sun_dir: 
             for k, ph in enumerate(tab.phase_groups):
                 L += np.asarray(ph(nu), dtype=dt)[:, None] * A[:, k * K:(k + 1) * K]
         if multi_flat is not None:
-            L += _lookup_mu_azimuth(mg, multi_flat, r0, mu, mu_s, nu, dt)
+            L += lookup_mu_azimuth(mg, multi_flat, r0, mu, mu_s, nu, dt)
         if ground:
             hit = intersects_ground(np.full_like(mu, r0), mu, bottom)
             if np.any(hit):

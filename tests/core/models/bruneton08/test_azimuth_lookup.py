@@ -147,6 +147,36 @@ def test_the_resampled_rows_are_the_lookup_at_their_azimuths():
     np.testing.assert_allclose(want, _smooth(mu, mus, nu), rtol=0.2)
 
 
+@pytest.mark.parametrize("mu_s", [0.43, 0.97, -0.15])
+@pytest.mark.parametrize("height_m", [0.0, 13_700.0])
+def test_a_cameras_slice_reads_what_the_lookup_reads(mu_s, height_m):
+    """The sky's and the aerial ratio's camera slice (``render.multiple_slice``, then
+    ``render.lookup_mu_azimuth``) equals ``lookup`` at every ray from that camera,
+    between r nodes and between mu_s nodes (inner and edge cells of the mu_s axis)."""
+    from skybake.core.geometry import intersects_ground
+    from skybake.core.models.bruneton08.render import lookup_mu_azimuth, multiple_slice
+    g = _grid(16, 8, 8)
+    T = _fill(g, _smooth)
+
+    class _Tab:
+        pass
+    tab = _Tab()
+    tab.multiple, tab.mgrid = T, g
+    r0 = BOTTOM + height_m
+    rng = np.random.default_rng(11)
+    v = rng.normal(size=(500, 3))
+    v /= np.linalg.norm(v, axis=1, keepdims=True)
+    sun = np.array([np.sqrt(1 - mu_s * mu_s), 0.0, mu_s])
+    mu, nu = v[:, 2], v @ sun
+    r = np.full_like(mu, r0)
+    want = azimuth.lookup(T, g, r, mu, np.full_like(mu, mu_s), nu,
+                          ground=intersects_ground(r, mu, BOTTOM))
+    sl = multiple_slice(tab, r0, mu_s)
+    got = lookup_mu_azimuth(g, sl.reshape(-1, sl.shape[-1]), r0, mu, mu_s, nu)
+    np.testing.assert_allclose(got, want, rtol=2e-6)
+    assert np.ptp(want) > 0.5 * np.mean(want)          # the rays see a varied field
+
+
 def test_cos_azimuth_is_defined_at_the_poles():
     c = azimuth.cos_azimuth(np.array([1.0, 0.3, -1.0]), np.array([0.5, 1.0, 0.2]),
                             np.array([0.5, 0.3, -0.2]))
