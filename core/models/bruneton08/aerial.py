@@ -188,27 +188,29 @@ def density_sources(settings: TableSettings) -> tuple[int, int]:
             min(3 * settings.density_phi, J_PHI_SOURCES))
 
 
-def aerial_segments(atm: Atmosphere, tab: Tables, view_dirs: np.ndarray, distances_m: np.ndarray,
-                    sun_dir: np.ndarray, altitude_m: float,
-                    sky: SkyFunction | None = None, sky_always: bool = False,
-                    sources: tuple[int, int] = J_SOURCES) -> SegmentParts:
-    """T, S and single-scattered S from the camera to each distance along each ray.
+@dataclass
+class _Geometry:
+    """What a ray's march needs that depends on its zenith cosine alone, for
+    distinct ``mu`` (U,): ``span`` (start, end, ground), the cuts ``bp`` (U, K) and
+    each distance's cut ``at_D`` (U, M), the nodes' distances ``t`` and radii ``ri``
+    (U, P, n), the constituents' densities ``rho_l`` (U, P, n, C), the optical
+    depth at the cuts ``tau_cut`` (U, K, W) and ``T_node`` (U, P, n, W), float32:
+    T(x, node) times the node's quadrature weight."""
+    span: tuple[np.ndarray, np.ndarray, np.ndarray]
+    bp: np.ndarray
+    at_D: np.ndarray
+    t: np.ndarray
+    ri: np.ndarray
+    rho_l: np.ndarray
+    tau_cut: np.ndarray
+    T_node: np.ndarray
 
-    ``view_dirs`` (N, 3) unit vectors, ``distances_m`` (M,) >= 0, ``sun_dir``
-    (3,) unit vector, towards the sun; ``sky``, ``sky_always``, ``sources``: see
-    :class:`DensityStack`; see the module docstring for the method.
-    """
-    wl = tab.wavelengths_nm
-    co, E_sun = _spectra(atm, tab)
+
+def _segment_geometry(atm: Atmosphere, co: Coefficients, r0: float, mu: np.ndarray,
+                      D: np.ndarray) -> _Geometry:
+    """The :class:`_Geometry` of rays of zenith cosines ``mu`` from radius ``r0``."""
     bottom, top = atm.bottom_radius_m, atm.top_radius_m
-    r0 = bottom + float(altitude_m)
-    v = np.asarray(view_dirs, dtype=np.float64)
-    s = np.asarray(sun_dir, dtype=np.float64)
-    D = np.asarray(distances_m, dtype=np.float64).reshape(-1)
-    N, W = v.shape[0], wl.size
-    mu = np.clip(v[:, 2], -1.0, 1.0)
-    nu = np.clip(v @ s, -1.0, 1.0)
-    mu_s0 = float(np.clip(s[2], -1.0, 1.0))
+    N, W = mu.size, co.extinction.shape[-1]
     start, end, ground = ray_span(r0, mu, bottom, top)
     # where the ray crosses a kink of a density profile (ozone's tent corners, a
     # layer's top): quadrature pieces must not straddle one
@@ -225,23 +227,57 @@ def aerial_segments(atm: Atmosphere, tab: Tables, view_dirs: np.ndarray, distanc
     x, w = _GL[GL_NODES]
     frac = 0.5 * (x + 1.0)
     t = a[..., None] + (2.0 * half)[..., None] * frac                   # (N, P, n)
-    ri, mui = point_along(r0, mu[:, None, None], t)
+    ri, _ = point_along(r0, mu[:, None, None], t)
     rho = atm.densities(np.maximum(ri - bottom, 0.0))                   # (C, N, P, n)
     rho_l = np.moveaxis(rho, 0, -1)
     sig_t = rho_l @ co.extinction                                       # (N, P, n, W)
     tau_piece = (w @ sig_t) * half[..., None]
     tau_cut = np.concatenate([np.zeros((N, 1, W)), np.cumsum(tau_piece, axis=1)], axis=1)
     tau_in = (integration_matrix(GL_NODES) @ sig_t) * half[..., None, None]
-    # T(x, node) times the node's quadrature weight, float32 (the tables' precision)
     T_node = np.exp(-(tau_cut[:, :-1, None, :] + tau_in).astype(np.float32))
     T_node *= (w[:, None] * half[..., None, None]).astype(np.float32)
+    return _Geometry(span=(start, end, ground), bp=bp, at_D=at_D, t=t, ri=ri, rho_l=rho_l,
+                     tau_cut=tau_cut, T_node=T_node)
+
+
+def aerial_segments(atm: Atmosphere, tab: Tables, view_dirs: np.ndarray, distances_m: np.ndarray,
+                    sun_dir: np.ndarray, altitude_m: float,
+                    sky: SkyFunction | None = None, sky_always: bool = False,
+                    sources: tuple[int, int] = J_SOURCES) -> SegmentParts:
+    """T, S and single-scattered S from the camera to each distance along each ray.
+
+    ``view_dirs`` (N, 3) unit vectors, ``distances_m`` (M,) >= 0, ``sun_dir``
+    (3,) unit vector, towards the sun; ``sky``, ``sky_always``, ``sources``: see
+    :class:`DensityStack`; see the module docstring for the method.
+    """
+    wl = tab.wavelengths_nm
+    co, E_sun = _spectra(atm, tab)
+    r0 = atm.bottom_radius_m + float(altitude_m)
+    v = np.asarray(view_dirs, dtype=np.float64)
+    s = np.asarray(sun_dir, dtype=np.float64)
+    D = np.asarray(distances_m, dtype=np.float64).reshape(-1)
+    N, W = v.shape[0], wl.size
+    mu = np.clip(v[:, 2], -1.0, 1.0)
+    nu = np.clip(v @ s, -1.0, 1.0)
+    mu_s0 = float(np.clip(s[2], -1.0, 1.0))
+    # everything but the sun's part depends on the ray's zenith angle alone: made
+    # once per distinct mu (a row of the volume's grid), then read per ray
+    mu_u, inv = np.unique(mu, return_inverse=True)
+    geo = _segment_geometry(atm, co, r0, mu_u, D)
+    start, ground = geo.span[0][inv], geo.span[2][inv]
+    bp, at_D, t, ri, T_node = (a[inv] for a in (geo.bp, geo.at_D, geo.t, geo.ri, geo.T_node))
+    frac = 0.5 * (_GL[GL_NODES][0] + 1.0)
     # single scattering at the nodes: sun transmittance over the disc, phase per group
     mus = np.clip((r0 * mu_s0 + t * nu[:, None, None]) / ri, -1.0, 1.0)
     disc = disc_transmittance(tab, atm.sun_angular_radius_rad)
-    Ts = disc.transmittance(disc.rows(ri.reshape(-1)), mus.reshape(-1)).reshape(ri.shape + (W,))
+    n_node = geo.ri[0].size
+    rows_d = {k: np.reshape(a, (mu_u.size, n_node))[inv].reshape(-1)
+              for k, a in disc.rows(geo.ri.reshape(-1)).items()}
+    Ts = disc.transmittance(rows_d, mus.reshape(-1)).reshape(ri.shape + (W,))
     groups = phase_groups(atm)
-    rho32 = rho_l.astype(np.float32)
-    sig_g = [rho32[..., idx] @ co.scattering[idx].astype(np.float32) for _, idx in groups]
+    rho32 = geo.rho_l.astype(np.float32)
+    sig_g = [(rho32[..., idx] @ co.scattering[idx].astype(np.float32))[inv]
+             for _, idx in groups]
     src = sum(sg * np.asarray(ph(nu), dtype=np.float32)[:, None, None, None]
               for sg, (ph, _) in zip(sig_g, groups, strict=True))
     Ts *= src
@@ -249,12 +285,12 @@ def aerial_segments(atm: Atmosphere, tab: Tables, view_dirs: np.ndarray, distanc
     S1_cut = np.concatenate([np.zeros((N, 1, W)), np.cumsum(piece, axis=1)], axis=1)
     rows = np.arange(N)[:, None]
     S1 = S1_cut[rows, at_D]                                             # (N, M, W)
-    T = np.exp(-tau_cut[rows, at_D])
+    T = np.exp(-geo.tau_cut[np.arange(mu_u.size)[:, None], geo.at_D])[inv]
     if tab.multiple is None or not groups:
         return SegmentParts(transmittance=T, inscatter=S1, inscatter_single=S1)
     # orders >= 2: T(x, y) J(y) at the same nodes. J_g (without sigma_g) is smooth
     # along a ray: looked up at the cuts, linear between them, sigma_g at each node
-    rc, muc = point_along(r0, mu[:, None], bp)
+    rc, muc = (a[inv] for a in point_along(r0, mu_u[:, None], geo.bp))
     musc = np.clip((r0 * mu_s0 + bp * nu[:, None]) / rc, -1.0, 1.0)
     Jc = density_stack(atm, tab, mu_s0, sky, sky_always, sources).at(rc, muc, musc, nu)
     dJ = Jc[:, 1:] - Jc[:, :-1]
