@@ -14,7 +14,8 @@ elevation). The stars are left out of the curves (point sources); the dark
 sky, the Moon's sky and the sun's are in. Vertical ticks mark the sun at 0,
 -6, -12 and -18 deg and the Moon's rise and set. Drawn with numpy into a
 PNG (core.images.png), labels in core.images.contact_sheet's font. Prints the frames'
-luminances as a table.
+luminances as a table and checks the time-lapse rule of the tests (no frame-to-frame
+step beyond the sky's own change there plus 2 %; exit 1 if one is).
 """
 from __future__ import annotations
 
@@ -168,7 +169,19 @@ def main(argv: list[str] | None = None) -> int:
                                strict=True):
         moon = f"{mo:8.2f}" if math.isfinite(mo) else "       -"
         print(f"{t:%Y-%m-%d %H:%M}  {su:7.2f}  {moon}  {z:13.4g}  {h:13.4g}")
-    return 0
+    # the time-lapse rule of the tests (tests/helpers/continuity.py): no step beyond the
+    # sky's own change there plus 2 %
+    sys.path.insert(0, os.path.join(ROOT, "tests", "helpers"))
+    from continuity import continuity_violations, worst_excess
+    bad = 0
+    for name in ("zenith", "horizon"):
+        v = continuity_violations(s[name])
+        i, m = worst_excess(s[name])
+        bad += len(v)
+        print(f"continuity, {name}: {len(v)} step(s) beyond the sky's own change + 2 %; "
+              f"the largest departure beyond its own change {100 * (m + 0.02):+.2f} % "
+              f"(frame {i}, {s['times'][i]:%H:%M} UTC, sun {s['sun'][i]:.1f} deg)")
+    return 1 if bad else 0
 
 
 if __name__ == "__main__":

@@ -27,6 +27,7 @@ import os
 
 import numpy as np
 import pytest
+from continuity import continuity_violations, worst_excess
 
 from skybake.core.cli import commands as cli
 from skybake.core.colour import convert as colour
@@ -314,19 +315,6 @@ def test_cli_prints_the_moon_lamp(capsys, tmp_path, cache_dir):
 # A day and a night
 # --------------------------------------------------------------------------
 
-def _continuity_violations(series, tol=0.02):
-    """Frames i where the step log L[i+1] - log L[i] departs from the mean of its
-    neighbouring steps by more than the larger of them (the sky's own change
-    there) plus ``tol``: a seam or a flicker."""
-    d = np.diff(np.log(np.asarray(series, dtype=np.float64)))
-    out = []
-    for i in range(1, d.size - 1):
-        own = max(abs(d[i - 1]), abs(d[i + 1]))
-        if abs(d[i] - 0.5 * (d[i - 1] + d[i + 1])) > own + tol:
-            out.append((i, d[i - 1], d[i], d[i + 1]))
-    return out
-
-
 def test_24_hour_timelapse_is_never_black_and_has_no_seam(cache_dir, tmp_path):
     """Noon to noon at 40 N in January, 10-minute steps: the sun sets through
     twilight past -30 deg (the model's range), a half Moon rises at midnight;
@@ -353,7 +341,7 @@ def test_24_hour_timelapse_is_never_black_and_has_no_seam(cache_dir, tmp_path):
     assert any(r.moon is not None for r in results)
     assert min(hemi) > 1e-4                               # the dark sky's floor, ~2e-4 cd/m^2
     for name, s in (("zenith", zen), ("horizon", hor), ("hemisphere", hemi)):
-        assert not _continuity_violations(s), (name, _continuity_violations(s))
+        assert not continuity_violations(s), (name, continuity_violations(s))
 
 
 def test_continuity_check_catches_a_seam():
@@ -361,7 +349,10 @@ def test_continuity_check_catches_a_seam():
     twilight plunge passes."""
     flat = np.full(20, 2e-4)
     flat[10:] *= 1.05
-    assert _continuity_violations(flat)
+    assert continuity_violations(flat)
     plunge = 100.0 * np.exp(-0.5 * np.arange(20) ** 1.3)
-    assert not _continuity_violations(plunge)
+    assert not continuity_violations(plunge)
+    # the margin the benchmark prints: over the limit at the seam, under it on the plunge
+    assert worst_excess(flat)[0] in (8, 9, 10) and worst_excess(flat)[1] > 0.0
+    assert worst_excess(plunge)[1] < 0.0
     assert night.NIGHT_SUN_ELEVATION_DEG == -3.0
