@@ -1,0 +1,44 @@
+"""A fast, approximate stand-in for a preview whose exact tables are not at hand.
+
+A bruneton08 bake of an atmosphere outside the turbidity atlas, or of a
+camera above the ground, first runs the orders >= 2 precompute (4-20 s on two
+cores). A live preview of such a bake can instead come from ``hillaire20``
+([Hillaire20]: its transmittance and multiple-scattering LUTs cost 1-2 s,
+each sky then tens of ms), while the exact tables are computed by the
+full-size bake that follows. The stand-in is approximate -- tens of per
+cent in haze, where the paper's isotropic orders >= 2 are weak -- so whoever
+shows it must say so, and a final render must wait for the exact sky.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+from .request import BakeRequest
+
+__all__ = ["STAND_IN_MODEL", "stand_in"]
+
+#: The model a stand-in preview is baked with.
+STAND_IN_MODEL = "hillaire20"
+#: Cache statuses of a plan whose tables would be computed by the bake.
+_COMPUTED = ("miss", "disabled")
+
+
+def stand_in(request: BakeRequest) -> BakeRequest | None:
+    """The ``hillaire20`` request of the same scene, size and outputs when a bake
+    of ``request`` would compute its tables (not in memory, on disk or in the
+    atlas); None when the tables are at hand, the request's model is not
+    bruneton08, or hillaire20's plan refuses the request. Only the plan is
+    checked: where hillaire20 refuses the atmosphere once its LUTs are built
+    (``max_f_ms``), its bake raises UnsupportedCase, and the caller bakes
+    ``request`` itself."""
+    if request.model != "bruneton08":
+        return None
+    from .plan import plan as make_plan
+    try:
+        if make_plan(request, probe_cache=True).cache.status not in _COMPUTED:
+            return None
+        fast = dataclasses.replace(request, model=STAND_IN_MODEL, model_options={})
+        make_plan(fast, probe_cache=False)
+    except ValueError:
+        return None
+    return fast
