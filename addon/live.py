@@ -77,11 +77,12 @@ class Target:
 @dataclasses.dataclass(frozen=True)
 class Shown:
     """What the world shows: the key and size it was baked with, and whether
-    it is a preview."""
+    it is a preview (and an approximate one: ``core.pipeline.preview``)."""
     key: str
     width: int
     height: int
     preview: bool = False
+    approximate: bool = False        # a preview by the stand-in model
 
 
 @dataclasses.dataclass(frozen=True)
@@ -128,6 +129,8 @@ class LastBake:
 #: ``plan.cache.hit`` -> what the readouts say of a bake's tables.
 TABLES_FROM = {"computed": "tables computed", "disk": "tables from the cache",
                "memory": "tables in memory", "atlas": "turbidity atlas"}
+#: The readout of a preview by the stand-in model (``core.pipeline.preview``).
+STAND_IN = "approximate (Hillaire 2020) while the exact tables are computed"
 
 
 def tables_text(hit: object) -> str:
@@ -229,10 +232,11 @@ class Scheduler:
             r.message = message or r.message
 
     def finished(self, run: int, outcome: str, seconds: float | None = None,
-                 error: str | None = None, tables: str = "") -> bool:
+                 error: str | None = None, tables: str = "", approximate: bool = False) -> bool:
         """Bake ``run`` ended with ``outcome`` (:data:`OK`, :data:`CANCELLED`,
-        :data:`FAILED` with ``error``). Returns whether its result is to be
-        applied (the caller then reports the new :meth:`observe`)."""
+        :data:`FAILED` with ``error``; ``approximate``: a preview by the stand-in
+        model). Returns whether its result is to be applied (the caller then
+        reports the new :meth:`observe`)."""
         r = self.running
         if r is None or r.id != run:
             return False
@@ -241,7 +245,8 @@ class Scheduler:
             current = sky_state(self.wanted, self.shown) == CURRENT
             if current and (r.kind == PREVIEW or r.target != self.wanted):
                 return False
-            self.shown = Shown(r.target.key, r.width, r.height, r.kind == PREVIEW)
+            self.shown = Shown(r.target.key, r.width, r.height, r.kind == PREVIEW,
+                               approximate and r.kind == PREVIEW)
             self.last = LastBake(r.kind, r.width, r.height, float(seconds or 0.0), tables)
             self.error = None
             return True
@@ -365,6 +370,10 @@ def readout(status: Status, live: bool, locked: bool = False) -> list[tuple[str,
                                "an edit here re-bakes it")))
     elif status.state == CURRENT:
         lines.append(("CHECKMARK", f"Sky current, {s.width}\u00d7{s.height}"))
+    elif status.state == PREVIEW_SHOWN and s.approximate:
+        lines.append(("INFO", f"Approximate preview {s.width}\u00d7{s.height} (Hillaire 2020) "
+                      "shown; " + ("the exact sky next, renders wait for it" if live
+                                   else "Bake & Assign for the exact sky")))
     elif status.state == PREVIEW_SHOWN:
         lines.append(("IMAGE_DATA", f"Preview {s.width}\u00d7{s.height} shown; "
                       + ("full size next" if live else "Bake & Assign for full size")))

@@ -54,6 +54,7 @@ class _Running:
     colorspace: str
     pack: bool
     existed: bool
+    model: str = "bruneton08"        # the request's: a result of another is a stand-in
 
 
 _schedulers: dict[int, live.Scheduler] = {}
@@ -61,7 +62,7 @@ _running: dict[int, _Running] = {}
 _written: list[str] = []
 _calls = live.MainThreadCalls()
 #: The last bakes live mode and renders ran, newest last: dicts with
-#: scene, kind, width, height, outcome, seconds, why.
+#: scene, kind, width, height, outcome, seconds, why, applied, approximate.
 history: collections.deque = collections.deque(maxlen=64)
 
 
@@ -217,6 +218,21 @@ def _request(scene: bpy.types.Scene, width: int, height: int, preview: bool):
     return req, pack
 
 
+def _bake(req, preview: bool, progress):
+    """The worker's bake: a preview whose exact tables would be computed first is
+    baked by the fast approximate stand-in (``core.pipeline.preview``), unless that
+    model refuses the atmosphere; everything else exactly."""
+    from ..core.pipeline import bake as core_bake
+    from ..core.pipeline import preview as core_preview
+    fast = core_preview.stand_in(req) if preview else None
+    if fast is not None:
+        try:
+            return core_bake.bake(fast, progress=progress)
+        except ValueError:          # UnsupportedCase: beyond the stand-in's range
+            pass
+    return core_bake.bake(req, progress=progress)
+
+
 def _start(scene: bpy.types.Scene, sch: live.Scheduler, start: live.Start) -> None:
     try:
         req, pack = _request(scene, start.width, start.height, start.kind == live.PREVIEW)
@@ -224,10 +240,9 @@ def _start(scene: bpy.types.Scene, sch: live.Scheduler, start: live.Start) -> No
         sch.finished(start.run, live.FAILED, error=str(ex))
         _log(scene, start.kind, start.width, start.height, live.FAILED, None, "live")
         return
-    from ..core.pipeline import bake as core_bake
-    job = jobs.Job(lambda progress: core_bake.bake(req, progress=progress), "Live")
+    job = jobs.Job(lambda progress: _bake(req, start.kind == live.PREVIEW, progress), "Live")
     _running[scene.as_pointer()] = _Running(start, job, req.output_exr, req.colorspace, pack,
-                                            os.path.exists(req.output_exr))
+                                            os.path.exists(req.output_exr), req.model)
     job.thread.start()
 
 
@@ -235,31 +250,37 @@ def _collect(scene: bpy.types.Scene, sch: live.Scheduler, run: _Running) -> None
     del _running[scene.as_pointer()]
     job, start = run.job, run.start
     tables = ""
+    approximate = False
     if job.error is None and not job.cancelled:
         outcome, seconds = live.OK, float(job.result.timings.get("total_s", 0.0))
-        tables = live.tables_text(job.result.plan.cache.hit)
+        approximate = job.result.plan.model != run.model
+        tables = live.STAND_IN if approximate else live.tables_text(job.result.plan.cache.hit)
         _remember(run.exr_path, run.existed)
     else:
         outcome, seconds = (live.CANCELLED if job.cancelled else live.FAILED), None
     applied = sch.finished(start.run, outcome, seconds,
                            jobs.error_text(job.error) if job.error is not None else None,
-                           tables)
+                           tables, approximate)
     if applied and timelapse.shown(scene):      # a time-lapse came meanwhile: it stays
         applied = False
     if applied:
         try:
             sky.assign_result(scene, job.result, run.colorspace, baked=start.target,
-                              preview=start.kind == live.PREVIEW, pack=run.pack, why="live")
+                              preview=start.kind == live.PREVIEW, pack=run.pack, why="live",
+                              approximate=approximate)
         except Exception as ex:  # noqa: BLE001 - reported, never raised into Blender
             traceback.print_exc()
             sch.failed_outside(start.target, jobs.error_text(ex))
-    _log(scene, start.kind, start.width, start.height, outcome, seconds, "live", applied)
+    _log(scene, start.kind, start.width, start.height, outcome, seconds, "live", applied,
+         approximate)
 
 
-def _log(scene, kind, width, height, outcome, seconds, why, applied=None) -> None:
+def _log(scene, kind, width, height, outcome, seconds, why, applied=None,
+         approximate=False) -> None:
     history.append({"scene": scene.name, "kind": kind, "width": width, "height": height,
                     "outcome": outcome, "seconds": seconds, "why": why,
-                    "applied": outcome == live.OK if applied is None else applied})
+                    "applied": outcome == live.OK if applied is None else applied,
+                    "approximate": approximate})
 
 
 def _remember(path: str, existed: bool) -> None:

@@ -78,12 +78,14 @@ def target(scene: bpy.types.Scene) -> live.Target:
 
 
 def record(image: bpy.types.Image, baked: live.Target | None, width: int = 0, height: int = 0,
-           preview: bool = False, source: str = "") -> None:
+           preview: bool = False, source: str = "", approximate: bool = False) -> None:
     """Write what ``image`` was baked from (``baked`` None: not from the
-    panel's settings; ``source`` says from what)."""
+    panel's settings; ``source`` says from what; ``approximate``: a preview
+    by the fast stand-in model, ``core.pipeline.preview``)."""
     image[RECORD_KEY] = {"key": baked.key if baked is not None else "",
                          "width": int(width), "height": int(height),
-                         "preview": bool(preview), "source": source}
+                         "preview": bool(preview), "source": source,
+                         "approximate": bool(approximate)}
 
 
 def shown(world_: bpy.types.World | None) -> live.Shown | None:
@@ -100,7 +102,8 @@ def shown(world_: bpy.types.World | None) -> live.Shown | None:
         return live.Shown(live.UNMANAGED, w, h)
     if image.packed_file is None and not os.path.exists(bpy.path.abspath(image.filepath)):
         return live.Shown(live.MISSING, w, h)
-    return live.Shown(str(rec["key"]), w, h, bool(rec.get("preview", False)))
+    return live.Shown(str(rec["key"]), w, h, bool(rec.get("preview", False)),
+                      bool(rec.get("approximate", False)))
 
 
 def state(scene: bpy.types.Scene) -> str:
@@ -151,7 +154,8 @@ def needs_bake(scene: bpy.types.Scene) -> bool:
 def assign_result(scene: bpy.types.Scene, result: BakeResult, colorspace: str, *,
                   baked: live.Target | None, preview: bool = False, pack: bool = False,
                   source: str = "", sync_sun: bool | None = None,
-                  sync_moon: bool | None = None, why: str = "") -> bpy.types.Image:
+                  sync_moon: bool | None = None, why: str = "",
+                  approximate: bool = False) -> bpy.types.Image:
     """Show a core bake result as the scene's world and update the Skybake
     Sun and Moon (``sync_sun``, ``sync_moon``; None: as the settings say).
     The world's Skybake image is reloaded in place and its one group node
@@ -159,7 +163,8 @@ def assign_result(scene: bpy.types.Scene, result: BakeResult, colorspace: str, *
     its exposure meter (:func:`.meter.record`); ``pack`` packs the texture
     into the file, as does a sky that was packed before. The written file is
     noted in its folder's manifest (:func:`.sky_files.note_written`; ``why``:
-    what baked it). ValueError if the sky is locked."""
+    what baked it); ``approximate``: a preview by the stand-in model. ValueError
+    if the sky is locked."""
     from . import sky_files
     refuse_locked(scene)
     s = scene.skybake
@@ -173,7 +178,7 @@ def assign_result(scene: bpy.types.Scene, result: BakeResult, colorspace: str, *
     if pack:
         image.pack()
     height, width = result.image.shape[:2] if result.image is not None else (0, 0)
-    record(image, baked, width, height, preview, source)
+    record(image, baked, width, height, preview, source, approximate and preview)
     meter.record(image, [result])
     world.assign(scene, image, s.north_offset)
     if s.sync_sun if sync_sun is None else sync_sun:

@@ -9,6 +9,7 @@ settings, at which size, and what the panel says.
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 import threading
 import time
@@ -31,7 +32,7 @@ class Clock:
 class Driver:
     """Blender's side: bakes take ``preview_s`` / ``full_s`` of fake time."""
 
-    def __init__(self, preview_s=0.05, full_s=0.4, **options):
+    def __init__(self, preview_s=0.05, full_s=0.4, approximate_previews=False, **options):
         self.clock = Clock()
         options.setdefault("debounce_s", 0.1)
         options.setdefault("max_wait_s", 0.3)
@@ -39,6 +40,7 @@ class Driver:
         options.setdefault("preview_width", 512)
         self.s = live.Scheduler(clock=self.clock, **options)
         self.preview_s, self.full_s = preview_s, full_s
+        self.approximate_previews = approximate_previews     # the stand-in bakes them
         self.started: list[live.Start] = []
         self.cancelled: list[int] = []
         self.applied: list[live.Start] = []
@@ -74,7 +76,9 @@ class Driver:
                 outcome = live.FAILED
             else:
                 outcome = live.OK
-            if self.s.finished(start.run, outcome, seconds=0.123, error=self.fail_with):
+            approx = self.approximate_previews and start.kind == live.PREVIEW
+            if self.s.finished(start.run, outcome, seconds=0.123, error=self.fail_with,
+                               approximate=approx):
                 self.applied.append(start)
         self.act(self.s.poll())
 
@@ -101,6 +105,36 @@ def test_one_edit_bakes_a_preview_then_the_full_size():
     assert st.state == live.CURRENT and st.running is None and not st.waiting
     assert st.last == live.LastBake("full", 1024, 512, 0.123)
     assert d.s.next_delay() is None              # idle: the timer may stop
+
+
+def test_an_approximate_preview_is_shown_as_such_and_the_exact_sky_follows():
+    """A preview by the stand-in model (its exact tables not at hand) is marked
+    approximate while shown, the readout says so, and the full-size exact bake
+    still follows and replaces it (renders and saves bake while it is a preview)."""
+    d = Driver(approximate_previews=True)
+    d.edit("k1")
+    d.run(0.12)
+    assert d.kinds() == [("preview", "k1", 512, 256)]
+    d.run(0.06)                                  # the preview has ended, the full one runs
+    st = d.s.status()
+    assert st.state == live.PREVIEW_SHOWN and st.shown.approximate
+    icon, text = live.readout(st, live=True)[0]
+    assert "Approximate preview 512\u00d7256 (Hillaire 2020)" in text and "renders wait" in text
+    assert "Approximate" not in live.readout(
+        dataclasses.replace(st, shown=dataclasses.replace(st.shown, approximate=False)),
+        live=True)[0][1]
+    d.run(2.0)
+    st = d.s.status()
+    assert [a.kind for a in d.applied] == ["preview", "full"]
+    assert st.state == live.CURRENT and not st.shown.approximate
+    # a full-size bake is never marked approximate, whatever the caller says
+    d2 = Driver(preview_s=0.05, full_s=0.1)
+    d2.edit("k2", size=(256, 128))             # not larger than the preview: no preview
+    d2.run(0.12)
+    run = d2.started[-1]
+    d2.job = None
+    assert d2.s.finished(run.run, live.OK, 0.1, approximate=True)
+    assert d2.s.status().shown.approximate is False
 
 
 def test_burst_of_edits_gives_one_bake_of_the_last_settings():
