@@ -219,17 +219,12 @@ def _request(scene: bpy.types.Scene, width: int, height: int, preview: bool):
 
 
 def _bake(req, preview: bool, progress):
-    """The worker's bake: a preview whose exact tables would be computed first is
-    baked by the fast approximate stand-in (``core.pipeline.preview``), unless that
-    model refuses the atmosphere; everything else exactly."""
+    """The worker's bake: a preview by ``core.pipeline.preview.bake_preview`` (the
+    fast approximate stand-in where the exact tables would be computed first)."""
     from ..core.pipeline import bake as core_bake
     from ..core.pipeline import preview as core_preview
-    fast = core_preview.stand_in(req) if preview else None
-    if fast is not None:
-        try:
-            return core_bake.bake(fast, progress=progress)
-        except ValueError:          # UnsupportedCase: beyond the stand-in's range
-            pass
+    if preview:
+        return core_preview.bake_preview(req, progress=progress)
     return core_bake.bake(req, progress=progress)
 
 

@@ -15,7 +15,7 @@ import dataclasses
 
 from .request import BakeRequest
 
-__all__ = ["STAND_IN_MODEL", "stand_in"]
+__all__ = ["STAND_IN_MODEL", "bake_preview", "stand_in"]
 
 #: The model a stand-in preview is baked with.
 STAND_IN_MODEL = "hillaire20"
@@ -27,10 +27,8 @@ def stand_in(request: BakeRequest) -> BakeRequest | None:
     """The ``hillaire20`` request of the same scene, size and outputs when a bake
     of ``request`` would compute its tables (not in memory, on disk or in the
     atlas); None when the tables are at hand, the request's model is not
-    bruneton08, or hillaire20's plan refuses the request. Only the plan is
-    checked: where hillaire20 refuses the atmosphere once its LUTs are built
-    (``max_f_ms``), its bake raises UnsupportedCase, and the caller bakes
-    ``request`` itself."""
+    bruneton08, or hillaire20's plan refuses the request (an atmosphere whose
+    f_ms exceeds its ``max_f_ms``). Builds no model: only plans."""
     if request.model != "bruneton08":
         return None
     from .plan import plan as make_plan
@@ -38,7 +36,21 @@ def stand_in(request: BakeRequest) -> BakeRequest | None:
         if make_plan(request, probe_cache=True).cache.status not in _COMPUTED:
             return None
         fast = dataclasses.replace(request, model=STAND_IN_MODEL, model_options={})
-        make_plan(fast, probe_cache=False)
+        make_plan(fast, probe_cache=True)       # the key: hillaire20 checks f_ms there
     except ValueError:
         return None
     return fast
+
+
+def bake_preview(request: BakeRequest, progress=None):
+    """A preview bake of ``request``: by its :func:`stand_in` where there is one
+    (the result's ``plan.model`` then says so), else ``request`` itself; a
+    stand-in that fails (UnsupportedCase) falls back to the exact bake."""
+    from .bake import bake
+    fast = stand_in(request)
+    if fast is not None:
+        try:
+            return bake(fast, progress=progress)
+        except ValueError:
+            pass
+    return bake(request, progress=progress)

@@ -26,13 +26,40 @@ def test_no_stand_in_where_the_tables_are_at_hand(tmp_path):
     assert preview.stand_in(_req(tmp_path, model="preetham99", altitude_m=1000.0)) is None
 
 
+DENSE = """name = "dense"
+planet_radius_km = 6360.0
+top_radius_km = 6420.0
+sun_angular_diameter_deg = 0.545
+[solar]
+spectrum = "astm-g173"
+[ground]
+albedo = 0.1
+[[constituents]]
+name = "rayleigh"
+kind = "molecules"
+density = { type = "exponential", scale_height_km = 8.0 }
+scattering = { type = "power_law", value_per_m = 4.0e-4, reference_nm = 550.0, exponent = -4.0 }
+phase = { type = "rayleigh" }
+"""
+
+
+def test_no_stand_in_for_an_atmosphere_hillaire_refuses(tmp_path):
+    """Thirty times the air: f_ms above hillaire20's limit, so the preview is exact."""
+    path = tmp_path / "dense.toml"
+    path.write_text(DENSE)
+    req = _req(tmp_path, preset=str(path))
+    from skybake.core.pipeline.plan import plan
+    assert plan(req, probe_cache=True).cache.status == "miss"      # its tables would be made
+    assert preview.stand_in(req) is None
+
+
 def test_a_camera_above_the_ground_gets_the_fast_model_until_its_tables_exist(tmp_path):
     req = _req(tmp_path, altitude_m=1000.0)
     fast = preview.stand_in(req)
     assert fast is not None and fast.model == preview.STAND_IN_MODEL
     # the same scene, size and file: only the model differs
     assert dataclasses.replace(fast, model=req.model, model_options=req.model_options) == req
-    approx = bk.bake(fast)
+    approx = preview.bake_preview(req)
     assert approx.plan.model == "hillaire20"
     sky_a = approx.image[..., :3].astype(np.float64)
     assert np.all(np.isfinite(sky_a)) and sky_a.max() > 0.0
@@ -44,4 +71,5 @@ def test_a_camera_above_the_ground_gets_the_fast_model_until_its_tables_exist(tm
     assert 1e-3 < rel < 0.5, rel
     # now the tables are at hand (memory, then disk): no stand-in
     assert preview.stand_in(req) is None
+    assert preview.bake_preview(req).plan.model == "bruneton08"
     assert preview.stand_in(dataclasses.replace(req, sun_elevation_deg=5.0)) is None
