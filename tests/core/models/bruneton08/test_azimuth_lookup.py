@@ -121,16 +121,23 @@ def test_off_the_vertical_plane_the_azimuth_lookup_is_better_too():
     assert new[1] < 0.3 * new[0] and new[1] < 0.012, new
 
 
+class _Tab:
+    """What the azimuth reading needs of ``tables.Tables``: the table and its grid."""
+
+    def __init__(self, multiple, mgrid):
+        self.multiple, self.mgrid = multiple, mgrid
+
+
+def _smooth_tables():
+    g = _grid(16, 8, 8)
+    T = _fill(g, _smooth)
+    return g, T, _Tab(T, g)
+
+
 def test_the_resampled_rows_are_the_lookup_at_their_azimuths():
     """``AzimuthTable`` (the camera slice's form) holds exactly what ``lookup`` reads at
     a node's (r, mu, mu_s) and the azimuth nodes; rows not asked for are not made."""
-    g = _grid(16, 8, 8)
-    T = _fill(g, _smooth)
-
-    class _Tab:
-        pass
-    tab = _Tab()
-    tab.multiple, tab.mgrid = T, g
+    g, T, tab = _smooth_tables()
     az = azimuth.azimuth_table(tab)
     assert azimuth.azimuth_table(tab) is az
     ir, im, js = 1, 11, 5
@@ -155,13 +162,7 @@ def test_a_cameras_slice_reads_what_the_lookup_reads(mu_s, height_m):
     between r nodes and between mu_s nodes (inner and edge cells of the mu_s axis)."""
     from skybake.core.geometry import intersects_ground
     from skybake.core.models.bruneton08.render import lookup_mu_azimuth, multiple_slice
-    g = _grid(16, 8, 8)
-    T = _fill(g, _smooth)
-
-    class _Tab:
-        pass
-    tab = _Tab()
-    tab.multiple, tab.mgrid = T, g
+    g, T, tab = _smooth_tables()
     r0 = BOTTOM + height_m
     rng = np.random.default_rng(11)
     v = rng.normal(size=(500, 3))
