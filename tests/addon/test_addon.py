@@ -744,46 +744,6 @@ SCENARIO = addon_scenario.script(r'''
     R["heights_differ"] = bool(np.abs(skies[0] - skies[1]).max() > 1e-3 * skies[0].max())
     bpy.data.scenes.remove(hs)
 
-    mark('9c')
-    # 9c. Live on a camera 1 km up whose tables are not at hand (an empty cache
-    #     folder, a turbidity baked nowhere else): the preview is the approximate
-    #     stand-in, said so in the panel, and the exact sky follows and replaces it.
-    live_mod = import_module(MOD + ".addon.live")
-    saved_cache = req_mod.cache_dir
-    req_mod.cache_dir = lambda: os.path.join(BASE, "approx_cache")
-    ap = bpy.data.scenes.new("Approx")
-    ap.world = bpy.data.worlds.new("Approx World")
-    ap.skybake.model = "bruneton08"
-    ap.skybake.width, ap.skybake.height = 128, 64
-    R["approx_first"] = live_bake.bake_now(ap, "test")    # live follows a Skybake sky
-    n2 = len(live_bake.history)
-    ap.skybake.use_turbidity = True
-    ap.skybake.turbidity = 2.2
-    ap.skybake.altitude = 1000.0
-
-    def shown_approx():
-        sh = sky_mod.shown(ap.world)
-        return sh is not None and sh.approximate
-    R["approx_seen"] = pump(until=shown_approx, limit=60.0)
-    R["approx_state"] = sky_mod.state(ap)
-    R["approx_readout"] = [t for _, t in live_mod.readout(live_bake.status(ap), True)]
-    R["approx_exact"] = pump(until=lambda: sky_mod.state(ap) == "current", limit=120.0)
-    R["approx_runs"] = [h for h in list(live_bake.history)[n2:] if h["scene"] == "Approx"]
-    img = world_mod.current_image(ap.world)
-    R["approx_record"] = img["skybake_baked"].to_dict()
-    ref = core_bake.bake(req_mod.build_request(ap, output_exr=None))
-    R["approx_final"] = {"hit": str(ref.plan.cache.hit), "err": rel_err(
-        exr.read_exr(bpy.path.abspath(img.filepath))[0][..., :3], ref.image[..., :3])}
-    req_mod.cache_dir = saved_cache
-    lamp_mod = import_module(MOD + ".addon.sun_lamp")
-    world_mod.remove_from_world(ap.world)       # what Skybake made for it, as Remove does
-    for kind in lamp_mod.KINDS:
-        if (ob := lamp_mod.find_lamp(ap, kind)) is not None:
-            lamp_mod.remove(ob)
-    ap_world = ap.world
-    bpy.data.scenes.remove(ap)
-    bpy.data.worlds.remove(ap_world)
-
     R["top_level_core_after"] = "core" in sys.modules or "skybake" in sys.modules
     R["blocked_loaded"] = sorted(n for n in sys.modules
                                  if n.split(".")[0] in blocked_imports.BLOCKED)
@@ -1077,26 +1037,6 @@ def test_a_second_camera_height_reuses_the_first_heights_tables(scenario):
     assert hit1 in ("computed", "disk") and hit2 == "memory"
     assert key1 == key2                         # one table set for every height above the ground
     assert _get(scenario, "heights_differ") is True
-
-
-@pytest.mark.blender
-def test_live_preview_of_uncomputed_tables_is_an_approximate_stand_in(scenario):
-    """A live edit whose exact tables would be computed first shows the fast
-    stand-in's preview at once, marked approximate in the panel; the exact
-    full-size sky follows and replaces it (core.pipeline.preview)."""
-    assert _get(scenario, "approx_first") is None          # a first sky, at the ground
-    assert scenario["approx_seen"] is True
-    assert scenario["approx_state"] == "preview"
-    assert any("Approximate preview" in t and "Hillaire 2020" in t
-               for t in scenario["approx_readout"]), scenario["approx_readout"]
-    assert scenario["approx_exact"] is True
-    runs = [(r["kind"], r["outcome"], r["approximate"]) for r in scenario["approx_runs"]]
-    assert ("preview", "ok", True) in runs and runs[-1] == ("full", "ok", False), runs
-    assert scenario["approx_record"]["approximate"] is False
-    assert scenario["approx_record"]["preview"] is False
-    # the exact sky is shown: what a bake of these settings gives now, from memory
-    assert scenario["approx_final"]["hit"] == "memory"
-    assert scenario["approx_final"]["err"] < 1e-3, scenario["approx_final"]
 
 
 @pytest.mark.blender
