@@ -17,8 +17,8 @@ Blender 4.5 (whose Map UV has no bilinear filter) and 5.x. Below the
 volume's near distance T fades to 1 and S to 0 linearly; beyond its far
 distance the last slice is used. Background pixels (Depth at or beyond the
 camera's clip end, or Position zero: the sky texture, which already holds
-the atmosphere) and pixels without a Depth (0: Cycles in the viewport
-compositor, which gives passes to EEVEE only) pass unchanged. S is
+the atmosphere) and pixels without passes (Position zero too: Cycles in the
+viewport compositor, which gives passes to EEVEE only) pass unchanged. S is
 weighted by the pixel's alpha, so a transparent film's edges stay
 premultiplied.
 
@@ -318,17 +318,23 @@ def _compose(g: _Graph, gin, gout, log_transmittance, inscatter, d, near: float,
     with a 0.1 m clip start."""
     ng = g.tree
     # The T image holds ln T (exact between slices for a uniform stretch of air).
-    log_t = ng.nodes.new("CompositorNodeSeparateColor")
-    ng.links.new(log_transmittance, log_t.inputs[0])
-    t_rgb = ng.nodes.new("CompositorNodeCombineColor")
-    for i in range(3):
-        ng.links.new(g.math('EXPONENT', log_t.outputs[i]), t_rgb.inputs[i])
-    transmittance = t_rgb.outputs[0]
-    # Weight: 0 on the background, d / near below near, else 1.
-    # Depth 0: no pass there (Blender's viewport compositor gives passes to EEVEE only).
-    fg = g.math('MULTIPLY', g.math('MULTIPLY', g.math('LESS_THAN', gin.outputs["Depth"],
-                                                      background_depth),
-                                   g.math('GREATER_THAN', gin.outputs["Depth"], 0.0)), surface)
+    if _V5:         # e^(ln T) per channel in one vector node
+        t_vec = ng.nodes.new("ShaderNodeVectorMath")
+        t_vec.operation = 'POWER'
+        t_vec.inputs[0].default_value = (math.e, math.e, math.e)
+        ng.links.new(log_transmittance, t_vec.inputs[1])
+        transmittance = t_vec.outputs[0]
+    else:
+        log_t = ng.nodes.new("CompositorNodeSeparateColor")
+        ng.links.new(log_transmittance, log_t.inputs[0])
+        t_rgb = ng.nodes.new("CompositorNodeCombineColor")
+        for i in range(3):
+            ng.links.new(g.math('EXPONENT', log_t.outputs[i]), t_rgb.inputs[i])
+        transmittance = t_rgb.outputs[0]
+    # Weight: 0 on the background, d / near below near, else 1. Position 0 also
+    # where there is no pass (Blender's viewport compositor gives passes to EEVEE only).
+    fg = g.math('MULTIPLY', g.math('LESS_THAN', gin.outputs["Depth"], background_depth),
+                surface)
     wgt = g.math('MULTIPLY', fg, g.math('DIVIDE', d, near, clamp=True))
     t_eff = g.mix(wgt, (1.0, 1.0, 1.0, 1.0), transmittance)
     s_eff = g.mix(g.math('MULTIPLY', wgt, gin.outputs["Alpha"]), (0.0, 0.0, 0.0, 1.0), inscatter)
