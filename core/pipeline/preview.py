@@ -12,8 +12,13 @@ shows it must say so, and a final render must wait for the exact sky.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 from .request import BakeRequest
+
+if TYPE_CHECKING:
+    from .bake import BakeResult
 
 __all__ = ["STAND_IN_MODEL", "bake_preview", "stand_in"]
 
@@ -42,7 +47,8 @@ def stand_in(request: BakeRequest) -> BakeRequest | None:
     return fast
 
 
-def bake_preview(request: BakeRequest, progress=None):
+def bake_preview(request: BakeRequest,
+                 progress: Callable[[float, str], None] | None = None) -> BakeResult:
     """A preview bake of ``request``: by its :func:`stand_in` where there is one
     (the result's ``plan.model`` then says so), else ``request`` itself; a
     stand-in that fails (UnsupportedCase) falls back to the exact bake."""

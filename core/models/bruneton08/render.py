@@ -28,6 +28,7 @@ from .transmittance import transmittance_to_ground
 
 if TYPE_CHECKING:
     from ...medium.atmosphere import Atmosphere
+    from .mappings import Grid
 
 
 def render(atm: Atmosphere, tab: Tables, view_dirs: np.ndarray, sun_dir: np.ndarray,
@@ -123,7 +124,8 @@ def _lookup_mu_nu(grid, flat, r0, mu, mu_s, nu, dt):
     return _bilinear(flat, idx, w, dt)
 
 
-def lookup_mu_azimuth(grid, flat, r0, mu, mu_s, nu, dt=np.float64):
+def lookup_mu_azimuth(grid: Grid, flat: np.ndarray, r0: float, mu: np.ndarray, mu_s: float,
+                      nu: np.ndarray, dt: type = np.float64) -> np.ndarray:
     """Bilinear (mu, azimuth) lookup of a sliced orders >= 2 table ``flat``
     (MU*A, C) on azimuth nodes (``azimuth``): (N, C)."""
     A = flat.shape[0] // grid.n_mu
