@@ -27,6 +27,7 @@ import numpy.typing as npt
 
 from . import phase as _phase
 from . import spectra
+from .quadrature import gauss_legendre
 
 #: Allowed (Linke-Preetham) turbidity T = (tau_molecules + tau_aerosol) / tau_molecules
 #: at the reference wavelength: 1 is a sky without aerosols. The one home of
@@ -86,7 +87,7 @@ class DensityProfile:
         profiles (tested against the closed forms).
         """
         edges = [bottom_m] + [b for b in sorted(self.breaks_m) if bottom_m < b < top_m] + [top_m]
-        x, w = np.polynomial.legendre.leggauss(n)
+        x, w = gauss_legendre(n)
         total = 0.0
         for a, b in itertools.pairwise(edges):
             # Split long exponential spans into pieces of a few scale heights.
