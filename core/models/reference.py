@@ -34,7 +34,7 @@ from .base import Capabilities, Option, Precompute, SkyModel, cache_options
 from .bruneton08 import Bruneton08, TableSettings
 from .bruneton08.irradiance import sun_disc_average_cosine
 from .bruneton08.model import _settings_option
-from .bruneton08.transmittance import sun_visibility
+from .bruneton08.transmittance import disc_visible_fraction
 
 if TYPE_CHECKING:
     from ..medium.atmosphere import Atmosphere
@@ -48,7 +48,7 @@ DEFAULT_OPTIONS: dict[str, Any] = {
     "multiple_settings": TableSettings(n_r=24, n_mu=96, n_mu_s=48, n_nu=32, ray_samples=24,
                                        density_theta=32, density_phi=16, max_orders=40,
                                        order_tolerance=1e-4, mu_map="angle", nu_map="angle",
-                                       mu_s_map="angle"),
+                                       mu_s_map="angle", sun_disc="mean"),
 }
 
 
@@ -149,11 +149,14 @@ class Reference(SkyModel):
         mus_i = np.clip((r[:, None] * mu_s[:, None] + t * nu[:, None]) / ri, -1, 1)
         d_sun = distance_to_top(ri, mus_i, top)
         col_s = column_along(atm, ri, mus_i, d_sun, n=8, segments=2)
-        tau_s = np.einsum("cmn,cw->mnw", col_s, co.extinction)
-        vis = sun_visibility(ri, mus_i, bottom, atm.sun_angular_radius_rad)
+        t_sun = np.exp(-np.einsum("cmn,cw->mnw", col_s, co.extinction))
+        low, dark = disc_regimes(ri, mus_i, bottom, atm.sun_angular_radius_rad)
+        t_sun[dark] = 0.0
+        if np.any(low):
+            t_sun[low] = disc_mean_transmittance(atm, ri[low], mus_i[low], co.extinction)
         rho = atm.densities(ri - bottom)                                 # (C, M, n)
         L = np.zeros((M, wl.size))
-        att = np.exp(-(tau_v + tau_s)) * (vis * wt)[..., None]           # (M, n, W)
+        att = np.exp(-tau_v) * t_sun * wt[..., None]                     # (M, n, W)
         for i, c in enumerate(atm.constituents):
             if c.phase is None:
                 continue
@@ -196,6 +199,52 @@ class Reference(SkyModel):
     @property
     def order_energy(self) -> list[list[float]]:
         return [t.order_energy for t in self._engine._tables.values()]
+
+
+#: Sun elevation over a point's own horizon (rad) below which its transmittance is
+#: averaged over the solar disc: there the optical depth changes across the disc
+#: enough to matter (at 10 deg, about 5e-4 of T on the ground at 440 nm).
+DISC_MEAN_BELOW_RAD = float(np.radians(10.0))
+#: Gauss-Legendre nodes over the disc's visible vertical chord.
+DISC_NODES = 6
+
+
+def disc_regimes(r: np.ndarray, mu_s: np.ndarray, bottom: float,
+                 alpha: float) -> tuple[np.ndarray, np.ndarray]:
+    """(low, dark): where the sun, seen from radius r at zenith cosine mu_s, is less
+    than ``DISC_MEAN_BELOW_RAD`` above the planet's horizon with part of its disc
+    above it, and where all of the disc is below the horizon."""
+    theta = np.arccos(np.clip(mu_s, -1.0, 1.0))
+    th_h = np.pi - np.arcsin(np.minimum(bottom / np.asarray(r, dtype=np.float64), 1.0))
+    dark = theta >= th_h + alpha
+    return (theta > th_h - DISC_MEAN_BELOW_RAD) & ~dark, dark
+
+
+def disc_mean_transmittance(atm: Atmosphere, r: np.ndarray, mu_s: np.ndarray,
+                            extinction: np.ndarray, n: int = DISC_NODES) -> np.ndarray:
+    """T(y, sun) (N, W) averaged over a uniform solar disc, the part below the
+    planet's horizon dark: V(u) times the mean of exp(-tau) over the visible
+    part, its points' zenith angles theta + alpha sin(phi) with weight cos^2 phi
+    (the disc's projection on the vertical), phi over [-pi/2, asin(-u / alpha)],
+    u the disc centre's angle below the horizon. Optical depths by quadrature of
+    the density profiles (``column_along``), no table."""
+    alpha = atm.sun_angular_radius_rad
+    bottom, top = atm.bottom_radius_m, atm.top_radius_m
+    r = np.asarray(r, dtype=np.float64)
+    theta = np.arccos(np.clip(mu_s, -1.0, 1.0))
+    th_h = np.pi - np.arcsin(np.minimum(bottom / r, 1.0))
+    u = theta - th_h
+    p_max = np.arcsin(np.clip(-u / alpha, -1.0, 1.0)) if alpha > 0 else np.full_like(u, np.pi / 2)
+    x, w = np.polynomial.legendre.leggauss(n)
+    half = 0.5 * (p_max + 0.5 * np.pi)
+    phi = -0.5 * np.pi + half[:, None] * (x + 1.0)                       # (N, n)
+    wk = w * np.cos(phi) ** 2
+    mu = np.cos(np.clip(theta[:, None] + alpha * np.sin(phi), 0.0, np.pi))
+    rr = np.broadcast_to(r[:, None], mu.shape)
+    col = column_along(atm, rr, mu, distance_to_top(rr, mu, top), n=8, segments=2)
+    T = np.exp(-np.einsum("cmk,cw->mkw", col, extinction))               # (N, n, W)
+    mean = np.einsum("mk,mkw->mw", wk, T) / np.maximum(wk.sum(axis=1), 1e-300)[:, None]
+    return mean * disc_visible_fraction(u, alpha)[:, None]
 
 
 def refinement_study(atm: Atmosphere, view_dirs: npt.ArrayLike, sun_dir: npt.ArrayLike,

@@ -365,12 +365,11 @@ def test_bruneton_low_observer_and_setting_sun(matched, alt, sun_el, az):
 def test_bruneton_setting_sun_from_above_the_ground_matches_the_exact_single_integral(alt):
     """Towards a sun on the horizon from 0.5-1 km up, looking 1e-6 above the
     horizon. Below 8 deg of sun elevation the engine integrates single scattering
-    for the bake's own sun and disc (core/models/bruneton08/camera.py); the
-    reference solver keeps the sun's centre-line transmittance, which the disc's
-    varying optical depth makes 13-44 % off in single scattering here (measured
-    with MATCHED_MS, 440-680 nm), so the yardstick is the disc-sun quadrature of
-    evaluation.montecarlo_single, which reads none of the tables (engine, these
-    settings: 0.7-3.1 % from it)."""
+    for the bake's own sun and disc (core/models/bruneton08/camera.py). The
+    yardstick is the disc-sun quadrature of evaluation.montecarlo_single, which
+    reads none of the tables (engine, these settings: 0.7-3.1 % from it); the
+    reference solver's disc mean (core/models/reference.py) is tested against
+    the same quadrature in tests/core/models/test_reference_disc.py."""
     from skybake.evaluation.montecarlo_optics import Medium
     from skybake.evaluation.montecarlo_single import disc_quadrature, single_and_ground
     v = _horizon_views(alt, 0.0, 1e-6)[:1]

@@ -31,117 +31,13 @@ import numpy as np
 import numpy.typing as npt
 
 from ...geometry import distance_to_bottom, distance_to_top, intersects_ground
-from ...medium.quadrature import gauss_legendre
 from .parallel import for_each
 from .single import graded_nodes, view_optical_depth
+from .transmittance import DiscTransmittance
 
 if TYPE_CHECKING:
     from ...medium.atmosphere import Atmosphere
     from .tables import Tables
-    from .transmittance import OpticalDepthTable
-
-#: Sun-zenith axis of ``DiscTransmittance``: y = mu_s - cos(horizon + disc radius),
-#: nodes at y_max (j / (n - 1))^Y_POWER (dense where the disc sets).
-Y_POWER = 2.0
-
-
-def disc_visible_fraction(u: np.ndarray, alpha: float) -> np.ndarray:
-    """Area fraction of a uniform disc of angular radius ``alpha`` above a horizon
-    ``u`` (rad) above its centre: (phi + pi/2 + sin(phi) cos(phi)) / pi, sin(phi) = -u / alpha."""
-    if alpha <= 0.0:
-        return (u < 0.0).astype(np.float64)
-    p = np.arcsin(np.clip(-u / alpha, -1.0, 1.0))
-    return (p + 0.5 * np.pi + np.sin(p) * np.cos(p)) / np.pi
-
-
-class DiscTransmittance:
-    """T(y, sun) averaged over the solar disc: V(u) exp(-tau_q(r, mu_s)) (W per point).
-
-    The disc's points seen from radius r have zenith angles theta + delta,
-    delta distributed by the semicircle law over [-alpha, alpha] (the
-    projection of a uniform disc). With u = theta - theta_h(r) the angle of
-    the disc's centre below the horizon, the visible part is delta < -u: V(u)
-    is its share of the disc (``disc_visible_fraction``) and tau_q the optical
-    depth of its mean transmittance, tabulated on (r, y) nodes (rho uniform;
-    y = mu_s - cos(theta_h + alpha) graded towards 0, ``Y_POWER``) from the
-    optical-depth table by ``n_disc``-point Gauss-Legendre over the visible
-    chord (delta = alpha sin(phi), weight cos^2 phi). tau_q is smooth, so its
-    bilinear interpolation holds where exp(-tau) falls by orders of magnitude.
-    """
-
-    def __init__(self, depth: OpticalDepthTable, sun_angular_radius: float, n_r: int = 96,
-                 n_y: int = 256, n_disc: int = 6) -> None:
-        self.bottom, self.top, self.H = depth.bottom, depth.top, depth.H
-        self.alpha = a = float(sun_angular_radius)
-        self.n_r, self.n_y = n_r, n_y
-        r = np.sqrt(np.linspace(0.0, self.H, n_r) ** 2 + self.bottom ** 2)[:, None]
-        c_edge, y_max = self._edge(r)
-        y = y_max * (np.arange(n_y) / (n_y - 1)) ** Y_POWER                      # (n_r, n_y)
-        theta = np.arccos(np.clip(c_edge + y, -1.0, 1.0))
-        th_h = np.pi - np.arcsin(np.minimum(self.bottom / r, 1.0))
-        u = theta - th_h
-        x, w = gauss_legendre(n_disc)
-        p_max = np.arcsin(np.clip(-u / a, -1.0, 1.0)) if a > 0 else np.full_like(u, 0.5 * np.pi)
-        # phi over [-pi/2, p_max]: the visible chord of the disc
-        half = 0.5 * (p_max + 0.5 * np.pi)
-        phi = -0.5 * np.pi + half[..., None] * (x + 1.0)                           # (.., n)
-        wk = w * np.cos(phi) ** 2
-        zen = theta[..., None] + a * np.sin(phi)
-        mu = np.cos(np.clip(zen, 0.0, np.pi))
-        rr = np.broadcast_to(r[..., None], mu.shape)
-        tau = depth.lookup(rr, mu)                                                 # (.., n, W)
-        # the mean of exp(-tau) over the chord, as an optical depth (log-sum-exp)
-        t0 = tau.min(axis=-2, keepdims=True)
-        m = np.einsum("...k,...kw->...w", wk, np.exp(-(tau - t0))) / wk.sum(-1)[..., None]
-        self.tau_q = np.ascontiguousarray(t0[..., 0, :] - np.log(m), dtype=np.float32)
-        self.flat = self.tau_q.reshape(-1, self.tau_q.shape[-1])
-
-    def _edge(self, r):
-        """(cos of the zenith angle where the disc is gone, y range) at radii r."""
-        th_h = np.pi - np.arcsin(np.minimum(self.bottom / r, 1.0))
-        c_edge = np.cos(np.minimum(th_h + self.alpha, np.pi))
-        return c_edge, 1.0 - c_edge
-
-    def rows(self, r: np.ndarray) -> dict:
-        """Everything of a lookup that depends on the radii ``r`` alone."""
-        r = np.asarray(r, dtype=np.float64)
-        x_r = np.sqrt(np.maximum(r * r - self.bottom ** 2, 0.0)) / self.H * (self.n_r - 1)
-        i = np.clip(np.floor(x_r).astype(np.int64), 0, self.n_r - 2)
-        c_edge, y_max = self._edge(r)
-        sin_h = np.minimum(self.bottom / r, 1.0)
-        return {"base": i * self.n_y, "fr": np.clip(x_r - i, 0.0, 1.0).astype(np.float32),
-                "c_edge": c_edge, "y_scale": 1.0 / y_max, "cos_h": -np.sqrt(1 - sin_h ** 2),
-                "sin_h": sin_h}
-
-    def transmittance(self, rows: dict, mu_s: np.ndarray) -> np.ndarray:
-        """Mean T over the disc (n, W), float32, at points of radii ``rows`` (each
-        entry (n,), from ``rows`` of their radii) and sun zenith cosines ``mu_s`` (n,)."""
-        n_y = self.n_y
-        y = mu_s - rows["c_edge"]
-        xy = np.sqrt(np.clip(y * rows["y_scale"], 0.0, 1.0)) * (n_y - 1)
-        j = np.minimum(xy.astype(np.int64), n_y - 2)
-        fy = (xy - j).astype(np.float32)[:, None]
-        base = rows["base"] + j
-        fr = rows["fr"][:, None]
-        flat = self.flat
-        v = np.take(flat, base, axis=0)
-        v += (np.take(flat, base + 1, axis=0) - v) * fy
-        w = np.take(flat, base + n_y, axis=0)
-        w += (np.take(flat, base + n_y + 1, axis=0) - w) * fy
-        w -= v
-        w *= fr
-        v += w
-        np.negative(v, out=v)
-        T = np.exp(v, out=v)
-        # the part of the disc above the horizon, where it is not all of it:
-        # u ~ (cos_h - mu_s) / sin(theta_h) within a disc radius of the horizon
-        u = (rows["cos_h"] - mu_s) / np.maximum(rows["sin_h"], 1e-6)
-        part = np.flatnonzero(u > -self.alpha)
-        if part.size:
-            vis = np.maximum(disc_visible_fraction(u[part], self.alpha), 0.0)
-            T[part] *= vis.astype(np.float32)[:, None]
-        return T
-
 
 def disc_transmittance(tab: Tables, sun_angular_radius: float) -> DiscTransmittance:
     """The tables' ``DiscTransmittance`` (built once, kept with them)."""

@@ -314,7 +314,8 @@ class Bruneton08(SkyModel):
         geometries = tab.__dict__.setdefault("_camera_geometry", {})
         geo = geometries.get(key[0])
         if geo is None:
-            geo = geometries[key[0]] = single_scattering_geometry(*args)
+            geo = geometries[key[0]] = single_scattering_geometry(
+                *args, sun_disc=self.settings.sun_disc)
             while len(geometries) > 2:
                 geometries.pop(next(iter(geometries)))
         single, _ = single_scattering_table(*args, np.dtype(self.settings.dtype),

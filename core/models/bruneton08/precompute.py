@@ -94,14 +94,15 @@ def compute_single_scattering(atm: Atmosphere, co: Coefficients, group_idx: Sequ
     if need_multiple or same:
         single_m, geo = single_scattering_table(atm, mgrid, mgrid.r_nodes(), depth_m,
                                                 co_m.extinction, co_m.scattering, group_idx,
-                                                mst.ray_samples, np.float32)
+                                                mst.ray_samples, np.float32,
+                                                sun_disc=mst.sun_disc)
     timings["single_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     single_f: np.ndarray | Callable[[], np.ndarray]
     if altitudes_m is not None:
         r_values = np.unique(atm.bottom_radius_m + np.asarray(altitudes_m, float))
         single_f, _ = single_scattering_table(atm, fgrid, r_values, depth, ext, sca, group_idx,
-                                              st.ray_samples, dt)
+                                              st.ray_samples, dt, sun_disc=st.sun_disc)
     elif not same:
         single_f = final_single_table(atm, co, group_idx, depth, fgrid, st)
     else:

@@ -20,7 +20,7 @@ import numpy.typing as npt
 from ...geometry import distance_to_bottom, distance_to_top, intersects_ground
 from ...medium.quadrature import gauss_legendre
 from .parallel import for_each
-from .transmittance import SunPaths
+from .transmittance import DiscTransmittance, SunPaths
 
 if TYPE_CHECKING:
     from ...medium.atmosphere import Atmosphere, Coefficients
@@ -131,7 +131,7 @@ def single_scattering_table(atm: Atmosphere, grid: Grid, r_nodes: np.ndarray,
                             depth: OpticalDepthTable, ext: np.ndarray, sca: np.ndarray,
                             group_idx: Sequence[Sequence[int]], n_samples: int, dt: npt.DTypeLike,
                             mu_s_values: npt.ArrayLike | None = None,
-                            geometry: SingleGeometry | None = None
+                            geometry: SingleGeometry | None = None, sun_disc: str = "smoothstep"
                             ) -> tuple[np.ndarray, RaySamples]:
     """Single scattering per phase group, (G, R, MU, MUS, NU, W), E_sun = 1, without the phase.
 
@@ -142,10 +142,11 @@ def single_scattering_table(atm: Atmosphere, grid: Grid, r_nodes: np.ndarray,
     ``mu_s_values`` (default: the grid's nodes) the sun zenith cosines.
     Also returns the ray geometry (s, ws, ri, mui, hit, tau_v) for the
     gather of orders >= 2. ``geometry``: :func:`single_scattering_geometry` of
-    these arguments, when the caller keeps it for several suns.
+    these arguments, when the caller keeps it for several suns. ``sun_disc``:
+    ``TableSettings.sun_disc``.
     """
     geo = geometry or single_scattering_geometry(atm, grid, r_nodes, depth, ext, sca, group_idx,
-                                                 n_samples)
+                                                 n_samples, sun_disc)
     W = ext.shape[1]
     mu_n, r0, base32, sun = geo.mu_n, geo.r0, geo.base32, geo.sun
     s, ri = geo.samples[0], geo.samples[2]
@@ -183,7 +184,7 @@ class SingleGeometry:
 def single_scattering_geometry(atm: Atmosphere, grid: Grid, r_nodes: np.ndarray,
                                depth: OpticalDepthTable, ext: np.ndarray, sca: np.ndarray,
                                group_idx: Sequence[Sequence[int]],
-                               n_samples: int) -> SingleGeometry:
+                               n_samples: int, sun_disc: str = "smoothstep") -> SingleGeometry:
     """The sun-independent part of :func:`single_scattering_table`."""
     mu_n = grid.mu_nodes(r_nodes)
     s, ws, ri, mui, hit, _ = ray_samples(grid, r_nodes, mu_n, n_samples)
@@ -195,7 +196,9 @@ def single_scattering_geometry(atm: Atmosphere, grid: Grid, r_nodes: np.ndarray,
     rho = atm.densities(ri - atm.bottom_radius_m)                       # (C, R, MU, S)
     sig = np.stack([np.einsum("crms,cw->rmsw", rho[idx], sca[idx]) for idx in group_idx])
     base = sig * (np.exp(-tau_v) * ws[..., None])[None]               # (G, R, MU, S, W)
-    sun = SunPaths(depth, ri[:, :, None, :], atm.sun_angular_radius_rad)      # (R, MU, 1, S)
+    alpha = atm.sun_angular_radius_rad
+    disc = DiscTransmittance(depth, alpha) if sun_disc == "mean" else None
+    sun = SunPaths(depth, ri[:, :, None, :], alpha, disc)                   # (R, MU, 1, S)
     return SingleGeometry(mu_n, r0, samples, base.astype(np.float32), sun)
 
 
@@ -209,6 +212,6 @@ def final_single_table(atm: Atmosphere, co: Coefficients, group_idx: Sequence[Se
     def compute() -> np.ndarray:
         table, _ = single_scattering_table(atm, grid, grid.r_nodes(), depth, co.extinction,
                                            co.scattering, group_idx, st.ray_samples,
-                                           np.dtype(st.dtype))
+                                           np.dtype(st.dtype), sun_disc=st.sun_disc)
         return table
     return compute

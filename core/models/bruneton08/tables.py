@@ -55,9 +55,24 @@ class TableSettings:
     # 0: at every wavelength); read from the orders >= 2 settings
     multiple_wavelengths: int = 0
     dtype: str = "float32"
+    # the sun's transmittance in the single-scattering tables (the source of order 2):
+    # "smoothstep", 2017's disc centre times a smoothstep of its visible part; "mean",
+    # its mean over the disc (``transmittance.DiscTransmittance``)
+    sun_disc: str = "smoothstep"
+
+    def __post_init__(self) -> None:
+        if self.sun_disc not in SUN_DISCS:
+            raise ValueError(f"sun_disc {self.sun_disc!r} is not one of {list(SUN_DISCS)}")
 
     def key(self) -> dict[str, Any]:
-        return dict(self.__dict__)
+        d = dict(self.__dict__)
+        if d["sun_disc"] == "smoothstep":       # keys from before the field stay valid
+            del d["sun_disc"]
+        return d
+
+
+#: ``TableSettings.sun_disc`` values.
+SUN_DISCS = ("smoothstep", "mean")
 
 
 #: (lower node, fraction) per axis (r, mu, mu_s, nu), then the ray's ground flag.

@@ -1,57 +1,28 @@
 """bruneton08's single scattering in twilight against an exact integral.
 
-The yardstick is ``evaluation.montecarlo_single.single_and_ground``: quadrature
-along each view ray cut at the density shells and at the planet's shadow, the
-sun's transmittance its own quadrature, the solar disc 8 point suns; it reads
-none of the engine's tables. Goals (docs/reference.md, "Twilight single
-scattering"): within 0.5 % RMS to -6 deg, 2 % to -12 deg, over the views at
-least 1 % as bright as the brightest.
+The yardstick is ``tests/helpers/twilight_exact.py`` (the disc-sun quadrature
+of ``evaluation.montecarlo_single``; it reads none of the engine's tables).
+Goals (docs/reference.md, "Twilight single scattering"): within 0.5 % RMS to
+-6 deg, 2 % to -12 deg, over the views at least 1 % as bright as the brightest.
 """
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from twilight_exact import AZ, SKY, WL
+from twilight_exact import errors as _errors
+from twilight_exact import exact as _exact
+from twilight_exact import sun as _sun
+from twilight_exact import views as _views
 
 from skybake.core import models
-from skybake.core.models.bruneton08 import camera, render_sliced
+from skybake.core.models.bruneton08 import camera, render_sliced, transmittance
 from skybake.evaluation.montecarlo_diagnosis import atmosphere
-from skybake.evaluation.montecarlo_optics import Medium
-from skybake.evaluation.montecarlo_single import disc_quadrature, single_and_ground
-
-WL = (440.0, 550.0, 680.0)
-
-
-def _views(elevations_deg, azimuths_deg):
-    e, a = np.meshgrid(np.radians(elevations_deg), np.radians(azimuths_deg), indexing="ij")
-    e, a = e.ravel(), a.ravel()
-    return np.stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)], axis=1)
-
-
-def _sun(el_deg):
-    e = np.radians(el_deg)
-    return np.array([np.cos(e), 0.0, np.sin(e)])
-
-
-def _exact(atm, dirs, sun, alt):
-    med = Medium.from_atmosphere(atm, WL)
-    x0 = np.tile([0.0, 0.0, atm.bottom_radius_m + alt], (dirs.shape[0], 1))
-    suns, w = disc_quadrature(sun, atm.sun_angular_radius_rad, 2, 4)
-    return single_and_ground(med, x0, dirs, suns, w, nodes=8, ground=False)[0] * med.solar
-
-
-def _errors(L, ref):
-    q = ref >= 0.01 * ref.max(axis=0, keepdims=True)
-    e = (L - ref)[q] / ref[q]
-    return float(np.sqrt(np.mean(e * e))), int(q.sum())
 
 
 def _single_model(atm):
     return models.get("bruneton08", atm, settings=dict(max_orders=1), altitude_slice=True,
                       use_cache=False)
-
-
-SKY = (0.5, 2.0, 4.0, 8.0, 15.0, 30.0, 60.0)
-AZ = tuple(np.linspace(0.0, 180.0, 9))
 
 
 @pytest.mark.parametrize("name, alt, el, goal", [
@@ -113,7 +84,7 @@ def test_disc_transmittance_is_the_mean_over_the_disc():
     m = _single_model(atm)
     tab = m.tables(WL, 0.0)
     a = atm.sun_angular_radius_rad
-    disc = camera.DiscTransmittance(tab.depth, a)
+    disc = transmittance.DiscTransmittance(tab.depth, a)
     r = atm.bottom_radius_m + np.array([2e3, 2e3, 2e3, 15e3, 15e3, 15e3])
     th_h = np.pi - np.arcsin(atm.bottom_radius_m / r)
     # the disc's centre 1 deg above, on, and half a radius below each horizon
@@ -135,7 +106,7 @@ def test_disc_transmittance_is_the_mean_over_the_disc():
 
 def test_visible_fraction_of_the_disc():
     a = 0.01
-    f = camera.disc_visible_fraction(np.array([-2 * a, -a, 0.0, a, 2 * a]), a)
+    f = transmittance.disc_visible_fraction(np.array([-2 * a, -a, 0.0, a, 2 * a]), a)
     np.testing.assert_allclose(f, [1.0, 1.0, 0.5, 0.0, 0.0], atol=1e-12)
     # the area of a circular segment, by counting points of a fine grid
     g = np.linspace(-a, a, 801)
@@ -143,7 +114,7 @@ def test_visible_fraction_of_the_disc():
     inside = X ** 2 + Y ** 2 <= a * a
     for u in (-0.6 * a, 0.3 * a):
         want = np.sum(inside & (Y < -u)) / np.sum(inside)
-        assert abs(camera.disc_visible_fraction(np.array([u]), a)[0] - want) < 0.01
+        assert abs(transmittance.disc_visible_fraction(np.array([u]), a)[0] - want) < 0.01
 
 
 def test_an_elevated_camera_keeps_the_rows_between_its_horizon_and_the_level():
