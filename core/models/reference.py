@@ -153,7 +153,8 @@ class Reference(SkyModel):
         low, dark = disc_regimes(ri, mus_i, bottom, atm.sun_angular_radius_rad)
         t_sun[dark] = 0.0
         if np.any(low):
-            t_sun[low] = disc_mean_transmittance(atm, ri[low], mus_i[low], co.extinction)
+            t_sun[low] = disc_mean_transmittance(atm, ri[low], mus_i[low], co.extinction,
+                                                 centre=t_sun[low])
         rho = atm.densities(ri - bottom)                                 # (C, M, n)
         L = np.zeros((M, wl.size))
         att = np.exp(-tau_v) * t_sun * wt[..., None]                     # (M, n, W)
@@ -221,13 +222,19 @@ def disc_regimes(r: np.ndarray, mu_s: np.ndarray, bottom: float,
 
 
 def disc_mean_transmittance(atm: Atmosphere, r: np.ndarray, mu_s: np.ndarray,
-                            extinction: np.ndarray, n: int = DISC_NODES) -> np.ndarray:
+                            extinction: np.ndarray, n: int = DISC_NODES,
+                            centre: np.ndarray | None = None) -> np.ndarray:
     """T(y, sun) (N, W) averaged over a uniform solar disc, the part below the
     planet's horizon dark: V(u) times the mean of exp(-tau) over the visible
     part, its points' zenith angles theta + alpha sin(phi) with weight cos^2 phi
     (the disc's projection on the vertical), phi over [-pi/2, asin(-u / alpha)],
     u the disc centre's angle below the horizon. Optical depths by quadrature of
-    the density profiles (``column_along``), no table."""
+    the density profiles (``column_along``), no table.
+
+    Where all of the disc is above the horizon, and ``centre`` (the centre's
+    transmittance, (N, W)) is given, the mean is centre x the mean of
+    exp(-(tau_k - tau_centre)), the differences from a coarser quadrature of
+    the same rays (its error cancels between them): 3 times cheaper."""
     alpha = atm.sun_angular_radius_rad
     bottom, top = atm.bottom_radius_m, atm.top_radius_m
     r = np.asarray(r, dtype=np.float64)
@@ -239,10 +246,22 @@ def disc_mean_transmittance(atm: Atmosphere, r: np.ndarray, mu_s: np.ndarray,
     half = 0.5 * (p_max + 0.5 * np.pi)
     phi = -0.5 * np.pi + half[:, None] * (x + 1.0)                       # (N, n)
     wk = w * np.cos(phi) ** 2
-    mu = np.cos(np.clip(theta[:, None] + alpha * np.sin(phi), 0.0, np.pi))
-    rr = np.broadcast_to(r[:, None], mu.shape)
-    col = column_along(atm, rr, mu, distance_to_top(rr, mu, top), n=8, segments=2)
-    T = np.exp(-np.einsum("cmk,cw->mkw", col, extinction))               # (N, n, W)
+    zen = theta[:, None] + alpha * np.sin(phi)
+    T = np.empty(zen.shape + (extinction.shape[1],))                     # (N, n, W)
+
+    def tau(rows, angles, nodes, pieces):
+        mu = np.cos(np.clip(angles, 0.0, np.pi))
+        rr = np.broadcast_to(r[rows].reshape((-1,) + (1,) * (mu.ndim - 1)), mu.shape)
+        col = column_along(atm, rr, mu, distance_to_top(rr, mu, top), n=nodes, segments=pieces)
+        return np.einsum("c...,cw->...w", col, extinction)
+
+    whole = (u <= -alpha) if centre is not None else np.zeros(u.shape, bool)
+    part = ~whole
+    if np.any(part):
+        T[part] = np.exp(-tau(part, zen[part], 8, 2))
+    if np.any(whole):
+        d_tau = tau(whole, zen[whole], 4, 1) - tau(whole, theta[whole], 4, 1)[:, None, :]
+        T[whole] = np.asarray(centre)[whole][:, None, :] * np.exp(-d_tau)
     mean = np.einsum("mk,mkw->mw", wk, T) / np.maximum(wk.sum(axis=1), 1e-300)[:, None]
     return mean * disc_visible_fraction(u, alpha)[:, None]
 

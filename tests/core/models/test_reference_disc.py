@@ -84,6 +84,18 @@ def test_disc_mean_transmittance_closed_forms():
     c_mid = np.exp(-np.einsum("cm,cw->mw", col, ext))
     m_mid = reference.disc_mean_transmittance(atm, r[:1], mid, ext)
     assert np.all(m_mid > c_mid * disc_visible_fraction(np.array([-0.3 * a]), a))
+    # the solver's cheaper form (differences from the centre on a coarser rule) where
+    # all of the disc is up, and the full form where part of it has set
+    rr = bottom + np.array([0.0, 2000.0, 30000.0, 2000.0])
+    th = np.pi - np.arcsin(bottom / rr) + np.array([-np.radians(8.0), -np.radians(0.5),
+                                                    -1.5 * a, 0.4 * a])
+    ms = np.cos(th)
+    col = column_along(atm, rr, ms, distance_to_top(rr, ms, atm.top_radius_m), n=8, segments=2)
+    c = np.exp(-np.einsum("cm,cw->mw", col, ext))
+    full = reference.disc_mean_transmittance(atm, rr, ms, ext)
+    fast = reference.disc_mean_transmittance(atm, rr, ms, ext, centre=c)
+    np.testing.assert_allclose(fast, full, rtol=1e-4, atol=1e-12)
+    assert np.any(np.abs(full[:3] / c[:3] - 1) > 1e-3)   # the disc's mean is not the centre's
 
 
 def test_tables_disc_mode_reads_the_disc_mean():
