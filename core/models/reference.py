@@ -34,7 +34,7 @@ from .base import Capabilities, Option, Precompute, SkyModel, cache_options
 from .bruneton08 import Bruneton08, TableSettings
 from .bruneton08.irradiance import sun_disc_average_cosine
 from .bruneton08.model import _settings_option
-from .bruneton08.transmittance import disc_visible_fraction
+from .bruneton08.transmittance import disc_chord, disc_visible_fraction
 
 if TYPE_CHECKING:
     from ..medium.atmosphere import Atmosphere
@@ -234,19 +234,15 @@ def disc_mean_transmittance(atm: Atmosphere, r: np.ndarray, mu_s: np.ndarray,
     Where all of the disc is above the horizon, and ``centre`` (the centre's
     transmittance, (N, W)) is given, the mean is centre x the mean of
     exp(-(tau_k - tau_centre)), the differences from a coarser quadrature of
-    the same rays (its error cancels between them): 3 times cheaper."""
+    the same rays (its error cancels between them): a sky with the sun 2 deg up
+    takes 22 s instead of 48 s for 8192 views."""
     alpha = atm.sun_angular_radius_rad
     bottom, top = atm.bottom_radius_m, atm.top_radius_m
     r = np.asarray(r, dtype=np.float64)
     theta = np.arccos(np.clip(mu_s, -1.0, 1.0))
     th_h = np.pi - np.arcsin(np.minimum(bottom / r, 1.0))
     u = theta - th_h
-    p_max = np.arcsin(np.clip(-u / alpha, -1.0, 1.0)) if alpha > 0 else np.full_like(u, np.pi / 2)
-    x, w = np.polynomial.legendre.leggauss(n)
-    half = 0.5 * (p_max + 0.5 * np.pi)
-    phi = -0.5 * np.pi + half[:, None] * (x + 1.0)                       # (N, n)
-    wk = w * np.cos(phi) ** 2
-    zen = theta[:, None] + alpha * np.sin(phi)
+    zen, wk = disc_chord(theta, u, alpha, n)                             # (N, n)
     T = np.empty(zen.shape + (extinction.shape[1],))                     # (N, n, W)
 
     def tau(rows, angles, nodes, pieces):

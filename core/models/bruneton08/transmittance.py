@@ -200,6 +200,21 @@ def disc_visible_fraction(u: np.ndarray, alpha: float) -> np.ndarray:
     return (p + 0.5 * np.pi + np.sin(p) * np.cos(p)) / np.pi
 
 
+def disc_chord(theta: np.ndarray, u: np.ndarray, alpha: float,
+               n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Zenith angles (..., n) and weights of an ``n``-point Gauss-Legendre rule over
+    the visible vertical chord of a uniform disc of angular radius ``alpha`` (rad)
+    centred at zenith angle ``theta``, ``u`` rad below the horizon: theta + alpha
+    sin(phi), phi over [-pi/2, asin(-u / alpha)], weight cos^2 phi (the disc's
+    projection on the vertical, the semicircle law)."""
+    x, w = gauss_legendre(n)
+    p_max = (np.arcsin(np.clip(-u / alpha, -1.0, 1.0)) if alpha > 0
+             else np.full_like(u, 0.5 * np.pi))
+    half = 0.5 * (p_max + 0.5 * np.pi)
+    phi = -0.5 * np.pi + half[..., None] * (x + 1.0)
+    return theta[..., None] + alpha * np.sin(phi), w * np.cos(phi) ** 2
+
+
 class DiscTransmittance:
     """T(y, sun) averaged over the solar disc: V(u) exp(-tau_q(r, mu_s)) (W per point).
 
@@ -226,13 +241,7 @@ class DiscTransmittance:
         theta = np.arccos(np.clip(c_edge + y, -1.0, 1.0))
         th_h = np.pi - np.arcsin(np.minimum(self.bottom / r, 1.0))
         u = theta - th_h
-        x, w = gauss_legendre(n_disc)
-        p_max = np.arcsin(np.clip(-u / a, -1.0, 1.0)) if a > 0 else np.full_like(u, 0.5 * np.pi)
-        # phi over [-pi/2, p_max]: the visible chord of the disc
-        half = 0.5 * (p_max + 0.5 * np.pi)
-        phi = -0.5 * np.pi + half[..., None] * (x + 1.0)                           # (.., n)
-        wk = w * np.cos(phi) ** 2
-        zen = theta[..., None] + a * np.sin(phi)
+        zen, wk = disc_chord(theta, u, a, n_disc)                                  # (.., n)
         mu = np.cos(np.clip(zen, 0.0, np.pi))
         rr = np.broadcast_to(r[..., None], mu.shape)
         tau = depth.lookup(rr, mu)                                                 # (.., n, W)
