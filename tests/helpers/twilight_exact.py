@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from skybake.evaluation.montecarlo_diagnosis import sun_dir, view_dirs
 from skybake.evaluation.montecarlo_optics import Medium
 from skybake.evaluation.montecarlo_single import disc_quadrature, single_and_ground
 
@@ -19,14 +20,11 @@ AZ = tuple(np.linspace(0.0, 180.0, 9))
 
 
 def views(elevations_deg, azimuths_deg) -> np.ndarray:
-    e, a = np.meshgrid(np.radians(elevations_deg), np.radians(azimuths_deg), indexing="ij")
-    e, a = e.ravel(), a.ravel()
-    return np.stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)], axis=1)
+    """View directions (N, 3), elevation-major, azimuth from the sun's."""
+    return view_dirs([90.0 - e for e in elevations_deg], azimuths_deg)
 
 
-def sun(el_deg: float) -> np.ndarray:
-    e = np.radians(el_deg)
-    return np.array([np.cos(e), 0.0, np.sin(e)])
+sun = sun_dir
 
 
 def exact(atm, dirs: np.ndarray, sun_dir: np.ndarray, alt: float) -> np.ndarray:
