@@ -42,13 +42,14 @@ if TYPE_CHECKING:
 
 DEFAULT_OPTIONS: dict[str, Any] = {
     "ray_samples": 96,
-    # Orders >= 2 on the "angle" mappings of mu, mu_s and nu (bruneton08.mappings.Grid):
-    # the 2017 mappings leave one cell for view zenith angles 0-39 deg, one for
-    # sun elevations 40-90 deg, and 0-30 deg around the sun; docs/reference.md.
-    "multiple_settings": TableSettings(n_r=24, n_mu=96, n_mu_s=48, n_nu=32, ray_samples=24,
+    # Orders >= 2 on the "angle" mappings of mu and nu (bruneton08.mappings.Grid): the
+    # 2017 mappings leave one cell for view zenith angles 0-39 deg and 0-30 deg around
+    # the sun; mu_s on the "twilight" mapping (uniform in sun elevation from -12 to 3
+    # deg), where the "angle" one left the sky 3-4 % dark at -12 deg; docs/reference.md.
+    "multiple_settings": TableSettings(n_r=24, n_mu=96, n_mu_s=64, n_nu=32, ray_samples=24,
                                        density_theta=32, density_phi=16, max_orders=40,
                                        order_tolerance=1e-4, mu_map="angle", nu_map="angle",
-                                       mu_s_map="angle", sun_disc="mean"),
+                                       mu_s_map="twilight", sun_disc="mean"),
 }
 
 
@@ -64,7 +65,7 @@ class Reference(SkyModel):
         Option("ray_samples", "int", DEFAULT_OPTIONS["ray_samples"], "Gauss-Legendre nodes "
                "along each view ray (single scattering)", lo=2, hi=4096),
         Option("multiple_settings", "object", None, "orders >= 2 grid settings (null: "
-               "24 x 96 x 48 x 32, up to 40 orders)", nullable=True, convert=_settings_option,
+               "24 x 96 x 64 x 32, up to 40 orders)", nullable=True, convert=_settings_option,
                allowed="a table of TableSettings fields"),
     ) + cache_options()
     precompute = Precompute(tables=True, disk_cache=True)
